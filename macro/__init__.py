@@ -1,0 +1,1 @@
+"""Macro-scale boundary-value solver (dolfinx): Darcy flow with kappa(C) and free/trapped fines transport."""

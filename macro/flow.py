@@ -1,0 +1,164 @@
+"""Steady Darcy flow div q = 0, q = -K grad h, r-weighted in axisymmetric runs (DESIGN 2).
+
+Two discretisations:
+- "p1": continuous P1 head; boundary flow rates from the weak residual (reaction), so they balance to round-off.
+- "mixed": Raviart-Thomas (degree 1) flux and DG0 head; q.n is single-valued on every facet and each cell
+  balances its fluxes to round-off (the flux the transport solver uses for advection).
+Head conditions are set by boundary name; every other boundary is impervious.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import basix.ufl
+import numpy as np
+import ufl
+
+from macro.domain import Domain
+from macro.fem_import import PETSc, dolfinx
+from macro.solvers import check_converged
+
+fem = dolfinx.fem
+
+
+class FlowSolveError(RuntimeError):
+    """The linear solve of the Darcy problem did not converge."""
+
+
+@dataclass
+class DarcyResult:
+    head: "fem.Function"
+    flux: "fem.Function"  # Darcy flux q_w [m/s]; RT1 for "mixed", DG0 vector for "p1"
+    Q: dict[str, float]  # outward flow rate per named boundary [m^3/s], 2 pi included
+    iterations: int
+
+
+@dataclass
+class DarcySolver:
+    """Reusable Darcy solver: forms compiled once; call solve() whenever K changes."""
+
+    domain: Domain
+    K: "fem.Function"  # DG0 hydraulic conductivity [m/s]
+    heads: dict[str, float]
+    discretisation: str = "mixed"
+    petsc_options: dict = field(default_factory=dict)
+    prefix: str = "darcy_"
+    solves: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.heads:
+            raise ValueError("Darcy problem needs at least one head boundary")
+        unknown = set(self.heads) - set(self.domain.boundaries)
+        if unknown:
+            raise ValueError(f"unknown boundaries {sorted(unknown)}")
+        {"p1": self._setup_p1, "mixed": self._setup_mixed}[self.discretisation]()
+
+    # ---- P1 head -------------------------------------------------------------------------------------------
+    def _setup_p1(self) -> None:
+        d, mesh = self.domain, self.domain.mesh
+        V = fem.functionspace(mesh, ("Lagrange", 1))
+        h, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+        r = d.radius_weight()
+        fdim = mesh.topology.dim - 1
+        bcs = []
+        for name, value in self.heads.items():
+            facets = d.facet_tags.find(d.boundaries[name])
+            dofs = fem.locate_dofs_topological(V, fdim, facets)
+            bcs.append(fem.dirichletbc(PETSc.ScalarType(value), dofs, V))
+        zero = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        self.head = fem.Function(V, name="head")
+        self._a = ufl.inner(self.K * ufl.grad(h), ufl.grad(v)) * r * ufl.dx
+        self._problem = fem.petsc.LinearProblem(self._a, zero * v * r * ufl.dx, bcs=bcs, u=self.head,
+                                                petsc_options_prefix=self.prefix + "p1_",
+                                                petsc_options=self.petsc_options)
+        W = fem.functionspace(mesh, ("DG", 0, (mesh.geometry.dim,)))
+        self.flux = fem.Function(W, name="flux")
+        self._flux_expr = fem.Expression(-self.K * ufl.grad(self.head), W.element.interpolation_points)
+        # residual-based boundary flow: Q_b = -(2 pi) a(h, 1_b), with 1_b the P1 indicator of boundary b's nodes
+        self._indicators = {}
+        for name, tag in d.boundaries.items():
+            ind = fem.Function(V)
+            ind.x.array[fem.locate_dofs_topological(V, fdim, d.facet_tags.find(tag))] = 1.0
+            self._indicators[name] = ind
+        self._reaction = {n: fem.form(-ufl.inner(self.K * ufl.grad(self.head), ufl.grad(w)) * r * ufl.dx)
+                          for n, w in self._indicators.items()}
+
+    def _boundary_flows_p1(self) -> dict[str, float]:
+        # nodes shared by two boundaries (corners) would be counted twice: only boundaries where the flux can be
+        # non-zero (head boundaries) are reported this way; impervious boundaries carry zero flow by construction.
+        Q = {}
+        for name in self.domain.boundaries:
+            if name in self.heads:
+                value = fem.assemble_scalar(self._reaction[name])
+                Q[name] = self.domain.total_factor * self.domain.mesh.comm.allreduce(value)
+            else:
+                Q[name] = 0.0
+        return Q
+
+    # ---- mixed RT1 x DG0 -----------------------------------------------------------------------------------
+    def _setup_mixed(self) -> None:
+        d, mesh = self.domain, self.domain.mesh
+        cell = mesh.basix_cell()
+        rt = basix.ufl.element("RT", cell, 1)
+        dg = basix.ufl.element("DG", cell, 0)
+        W = fem.functionspace(mesh, basix.ufl.mixed_element([rt, dg]))
+        (q, h), (tau, w) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
+        r = d.radius_weight()
+        n = ufl.FacetNormal(mesh)
+        ds = d.ds()
+
+        def div_r(u):  # (1/r) d(r u_r)/dr + d u_z/dz, times r: div(r u) in the r-z plane
+            return ufl.div(r * u) if d.axisymmetric else ufl.div(u)
+
+        Kinv = 1.0 / self.K
+        a = ufl.inner(Kinv * q, tau) * r * ufl.dx - h * div_r(tau) * ufl.dx - div_r(q) * w * ufl.dx
+        L = sum(-PETSc.ScalarType(val) * ufl.dot(tau, n) * r * ds(d.boundaries[name])
+                for name, val in self.heads.items())
+        fdim = mesh.topology.dim - 1
+        Vq, _ = W.sub(0).collapse()
+        zero_flux = fem.Function(Vq)
+        walls = [tag for name, tag in d.boundaries.items() if name not in self.heads]
+        facets = np.concatenate([d.facet_tags.find(t) for t in walls]) if walls else np.zeros(0, np.int32)
+        dofs = fem.locate_dofs_topological((W.sub(0), Vq), fdim, facets)
+        bcs = [fem.dirichletbc(zero_flux, dofs, W.sub(0))]
+        self._w = fem.Function(W)
+        self._problem = fem.petsc.LinearProblem(a, L, bcs=bcs, u=self._w, petsc_options_prefix=self.prefix + "mixed_",
+                                                petsc_options=self.petsc_options)
+        self.flux = fem.Function(Vq, name="flux")
+        Vh = W.sub(1).collapse()[0]
+        self.head = fem.Function(Vh, name="head")
+        self._maps = (W.sub(0).collapse()[1], W.sub(1).collapse()[1])
+        self._flow_forms = {name: fem.form(ufl.dot(self.flux, n) * r * ds(tag)) for name, tag in d.boundaries.items()}
+
+    def _boundary_flows_mixed(self) -> dict[str, float]:
+        comm = self.domain.mesh.comm
+        return {name: self.domain.total_factor * comm.allreduce(fem.assemble_scalar(f))
+                for name, f in self._flow_forms.items()}
+
+    # ---- common ---------------------------------------------------------------------------------------------
+    def solve(self) -> DarcyResult:
+        """Solve for the current K; raise FlowSolveError when the linear solver does not converge."""
+        if np.any(~np.isfinite(self.K.x.array)) or np.any(self.K.x.array <= 0):
+            raise FlowSolveError("hydraulic conductivity must be finite and > 0 in every cell")
+        self._problem.solve()
+        ksp = self._problem.solver
+        check_converged(ksp, "Darcy", FlowSolveError)
+        self.solves += 1
+        if self.discretisation == "p1":
+            self.flux.interpolate(self._flux_expr)
+            Q = self._boundary_flows_p1()
+        else:
+            mq, mh = self._maps
+            self.flux.x.array[:] = self._w.x.array[mq]
+            self.head.x.array[:] = self._w.x.array[mh]
+            self.flux.x.scatter_forward()
+            self.head.x.scatter_forward()
+            Q = self._boundary_flows_mixed()
+        return DarcyResult(self.head, self.flux, Q, int(ksp.getIterationNumber()))
+
+
+def solve_darcy(domain: Domain, K: "fem.Function", heads: dict[str, float], discretisation: str = "mixed",
+                petsc_options: dict | None = None) -> DarcyResult:
+    """One-shot steady Darcy solve (see DarcySolver for repeated solves)."""
+    opts = petsc_options or {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
+    return DarcySolver(domain, K, heads, discretisation, opts).solve()

@@ -1,0 +1,98 @@
+"""Constitutive closures of total concentration C per material (DESIGN 2), vectorised over cells."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from macro.config import Law
+
+
+def tortuosity(C: np.ndarray, T0: float, a: float, C0: float) -> np.ndarray:
+    """T(C) = T0 for C <= C0, a sqrt(C) above."""
+    C = np.asarray(C, dtype=float)
+    return np.where(C <= C0, T0, a * np.sqrt(np.maximum(C, 0.0)))
+
+
+def kozeny_carman(C: np.ndarray, kappa0: float, porosity0: float, T0: float, a: float, C0: float,
+                  porosity_min: float) -> np.ndarray:
+    """kappa(C) = kappa0 [Phi^3/(1-Phi)^2] / [Phi0^3/(1-Phi0)^2] T0/T(C), Phi = max(Phi0 - C, Phi_min)."""
+    phi = np.maximum(porosity0 - np.asarray(C, dtype=float), porosity_min)
+    shape = phi**3 / (1.0 - phi) ** 2 / (porosity0**3 / (1.0 - porosity0) ** 2)
+    return kappa0 * shape * T0 / tortuosity(C, T0, a, C0)
+
+
+@dataclass
+class ClosureCounters:
+    """How often a closure was evaluated outside the C range it is known on (counted per cell evaluation)."""
+
+    outside_table: int = 0
+    porosity_guard: int = 0
+
+
+@dataclass
+class Closure:
+    """A law bound to a material: call it on an array of C."""
+
+    law: Law
+    porosity0: float
+    porosity_min: float
+    outside: str = "clamp"  # for tabulated laws: clamp | error | fit (fit falls back to clamp for non-kappa)
+    counters: ClosureCounters = field(default_factory=ClosureCounters)
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        self._interp = None
+        if self.law.form == "tabulated":
+            C, v = np.asarray(self.law.C), np.asarray(self.law.values)
+            if len(C) == 1:
+                C, v = np.array([C[0], C[0] + 1.0]), np.array([v[0], v[0]])
+            finite = np.isfinite(v)
+            if finite.all():
+                self._interp = PchipInterpolator(C, v, extrapolate=False)
+            else:  # inf entries (never observed): interpolate 1/value, which is 0 there, monotone as well
+                self._interp_inverse = PchipInterpolator(C, 1.0 / v, extrapolate=False)
+
+    def __call__(self, C: np.ndarray) -> np.ndarray:
+        C = np.asarray(C, dtype=float)
+        law = self.law
+        if law.form == "constant":
+            return np.full_like(C, law.value)
+        if law.form == "kozeny_carman":
+            return kozeny_carman(C, law.kappa0, self.porosity0, law.T0, law.a, law.C0, self.porosity_min)
+        lo, hi = law.C[0], law.C[-1]
+        outside = (C < lo) | (C > hi)
+        n_out = int(np.count_nonzero(outside))
+        if n_out:
+            if self.outside == "error":
+                raise OutsideTableError(f"{self.label}: C = {C[outside].min():.4g}..{C[outside].max():.4g} outside "
+                                        f"the table range [{lo:g}, {hi:g}] (constitutive.outside_table: error)")
+            self.counters.outside_table += n_out
+        Cc = np.clip(C, lo, hi)
+        if self._interp is not None:
+            return self._interp(Cc)
+        inv = self._interp_inverse(Cc)
+        with np.errstate(divide="ignore"):
+            return np.where(inv > 0, 1.0 / np.maximum(inv, 1e-300), np.inf)
+
+
+class OutsideTableError(RuntimeError):
+    """A closure was evaluated outside its table with outside_table: error."""
+
+
+@dataclass
+class MaterialClosures:
+    """All closures of one material; absent ones are None (their effect is off)."""
+
+    name: str
+    porosity0: float
+    kappa: Closure
+    lam: Closure | None = None
+    delta: Closure | None = None
+    delta_T: Closure | None = None
+    l_f: Closure | None = None
+    l_t: Closure | None = None
+
+    def closures(self) -> list[Closure]:
+        return [c for c in (self.kappa, self.lam, self.delta, self.delta_T, self.l_f, self.l_t) if c is not None]

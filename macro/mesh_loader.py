@@ -1,0 +1,31 @@
+"""Load a geometry's cached gmsh mesh into dolfinx with its named tags, as a Domain."""
+from __future__ import annotations
+
+import gmsh
+
+from macro.domain import Domain
+from macro.fem_import import MPI, dolfinx
+from meshes.cache import mesh_file
+from meshes.geometry import boundary_names, region_names
+
+
+def load_domain(geometry, comm=MPI.COMM_WORLD) -> Domain:
+    """Build (rank 0, cached) and read the mesh of `geometry`; regions and boundaries by physical name."""
+    path = str(mesh_file(geometry)) if comm.rank == 0 else None
+    gdim = 2 if geometry.axisymmetric else 3
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        if comm.rank == 0:
+            gmsh.open(path)
+        data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
+    finally:
+        gmsh.finalize()
+    groups = data.physical_groups
+    tdim = data.mesh.topology.dim
+    regions = {n: int(groups[n][1]) for n in region_names(geometry.kind)}
+    boundaries = {n: int(groups[n][1]) for n in boundary_names(geometry.kind, geometry.axisymmetric)}
+    for n, (dim, _) in groups.items():
+        if (n in regions and dim != tdim) or (n in boundaries and dim != tdim - 1):
+            raise RuntimeError(f"mesh {path}: physical group '{n}' has dimension {dim}")
+    return Domain(data.mesh, data.cell_tags, data.facet_tags, regions, boundaries, geometry.axisymmetric)

@@ -1,0 +1,397 @@
+"""Statistics of fine trajectories (DESIGN 3): v_p, lambda, D, delta, trapping lifetimes, l_f, l_t.
+
+Pure numpy.  Inputs are UNWRAPPED positions sampled at uniform times.
+
+Estimators (all lengths and times in SI, or any consistent units):
+
+* xi_f(t) = (x_f(t) - x_f(t_0)) . e, the displacement of fine f along the flow direction e.
+* v_p: least-squares slope of the ensemble mean of xi over the fit window t >= t_fit.  It equals the
+  mean of the per-fine slopes, so its standard error is std(slopes)/sqrt(F) (fines independent).
+* D: half the least-squares slope of the centred variance var_f(xi_f(t)) (ddof = 1) over the fit window.
+  The window starts after a transient (default: the first 20% of the record are skipped) because the
+  variance grows linearly only after the velocity correlation time (inter-pore transit; with trapping,
+  tau_f tau_t / (tau_f + tau_t)).  Standard error: bootstrap over fines (each fine's whole trajectory
+  is one block, so time correlations are kept), seeded, hence deterministic.
+* lambda = v_p / v_w and delta = D / |v_w| with v_w = q / Phi from the flow solution, treated as exact.
+* trapped / free: at each sample the speed over a centred window, |x(t+w/2) - x(t-w/2)| / w, is
+  compared with a threshold (both are parameters).  Choose the window so that the free displacement
+  beats the dispersive noise, |v| w >> sqrt(2 D w) (w >> 2 delta / lambda^2 / |v_w| roughly), and
+  the threshold at a fraction of the free speed; periods shorter than ~w/2 are not resolved.
+* durations: a transition between consecutive samples is placed at their mid-time.  Rates are the
+  exponential maximum-likelihood estimates with right-censoring: rate = (number of exits from the
+  state) / (total time spent in the state).  The period cut by the end of the record contributes its
+  exposure but no event (censored); the period cut by the start is used in the same way (valid for
+  exponential, memoryless, lifetimes).  se(tau) = tau / sqrt(n_events).
+* goodness of fit: Kolmogorov-Smirnov statistic of the uncensored (interior) periods against the
+  fitted exponential, with the asymptotic p-value.  The rate is estimated from the same data, so the
+  p-value is conservative (Lilliefors); interior periods are slightly biased toward short ones when
+  tau is not small against the record length.
+* tau_f = 1 / rate(free -> trapped), tau_t = 1 / rate(trapped -> free), l_f = tau_f |v_p|,
+  l_t = tau_t |v_p|.  No trapping event over a positive free exposure gives tau_f = l_f = inf (never a
+  number made from noise), with se nan; no trapped time at all gives tau_t = l_t = nan (not measurable).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Callable, Sequence
+
+import numpy as np
+
+
+# ----------------------------------------------------------------------------------------------
+# building blocks
+# ----------------------------------------------------------------------------------------------
+def _uniform_dt(times: np.ndarray) -> float:
+    times = np.asarray(times, dtype=float)
+    if times.ndim != 1 or times.size < 3:
+        raise ValueError("times must be 1-D with at least 3 samples")
+    d = np.diff(times)
+    dt = float(d.mean())
+    if dt <= 0 or np.max(np.abs(d - dt)) > 1e-6 * dt:
+        raise ValueError("times must be strictly increasing and uniformly spaced")
+    return dt
+
+
+def along_flow(positions: np.ndarray, flow_dir) -> np.ndarray:
+    """Displacements along the unit flow direction, xi[t, f] = (x_f(t) - x_f(0)) . e."""
+    e = np.asarray(flow_dir, dtype=float)
+    e = e / np.linalg.norm(e)
+    x = np.asarray(positions, dtype=float)
+    if x.ndim != 3 or x.shape[2] != 3:
+        raise ValueError("positions must have shape (T, F, 3)")
+    return (x - x[0]) @ e
+
+
+def _fit_mask(times: np.ndarray, fit_start_fraction: float) -> np.ndarray:
+    if not 0.0 <= fit_start_fraction < 1.0:
+        raise ValueError("fit_start_fraction must be in [0, 1)")
+    t0 = times[0] + fit_start_fraction * (times[-1] - times[0])
+    m = times >= t0
+    if m.sum() < 3:
+        raise ValueError("fewer than 3 samples in the fit window")
+    return m
+
+
+def _slopes(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares slopes of the columns of y (T, ...) against t (T,)."""
+    tc = t - t.mean()
+    return np.tensordot(tc, y - y.mean(axis=0), axes=(0, 0)) / np.dot(tc, tc)
+
+
+def advective_velocity(times, xi, fit_start_fraction: float = 0.2) -> tuple[float, float]:
+    """v_p and its standard error from along-flow displacements xi (T, F)."""
+    times = np.asarray(times, dtype=float)
+    m = _fit_mask(times, fit_start_fraction)
+    s = _slopes(times[m], np.asarray(xi)[m])
+    F = s.size
+    se = float(np.std(s, ddof=1) / np.sqrt(F)) if F >= 2 else np.nan
+    return float(s.mean()), se
+
+
+def dispersion_coefficient(times, xi, fit_start_fraction: float = 0.2, n_bootstrap: int = 200,
+                           seed: int = 0) -> tuple[float, float]:
+    """D = half slope of the centred variance of xi (T, F); se from a bootstrap over fines."""
+    times = np.asarray(times, dtype=float)
+    m = _fit_mask(times, fit_start_fraction)
+    t = times[m]
+    y = np.asarray(xi, dtype=float)[m]
+    F = y.shape[1]
+    if F < 2:
+        raise ValueError("the dispersion coefficient needs at least 2 fines")
+    y = y - y.mean(axis=1, keepdims=True)  # centre per time: avoids cancellation in var
+    D = 0.5 * float(_slopes(t, y.var(axis=1, ddof=1)))
+    if n_bootstrap < 2:
+        return D, np.nan
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(F, np.full(F, 1.0 / F), size=n_bootstrap).T.astype(float)  # (F, B)
+    s1 = y @ counts
+    s2 = (y * y) @ counts
+    var_b = (s2 - s1 * s1 / F) / (F - 1)
+    Db = 0.5 * _slopes(t, var_b)
+    return D, float(np.std(Db, ddof=1))
+
+
+def classify_trapped(times, positions, speed_threshold: float, window: float) -> np.ndarray:
+    """Boolean (T, F): speed over a centred window of duration `window` below `speed_threshold`."""
+    dt = _uniform_dt(times)
+    if speed_threshold <= 0 or window <= 0:
+        raise ValueError("speed_threshold and window must be > 0")
+    x = np.asarray(positions, dtype=float)
+    T = x.shape[0]
+    h = max(1, int(round(window / (2.0 * dt))))
+    i = np.arange(T)
+    j0, j1 = np.maximum(i - h, 0), np.minimum(i + h, T - 1)
+    disp = np.linalg.norm(x[j1] - x[j0], axis=2)
+    speed = disp / ((j1 - j0) * dt)[:, None]
+    return speed < speed_threshold
+
+
+@dataclass(frozen=True)
+class TrapPeriods:
+    """Free/trapped periods pooled over fines (durations in time units)."""
+
+    n_trap_events: int          # free -> trapped transitions
+    n_release_events: int       # trapped -> free transitions
+    free_exposure: float        # total time spent free
+    trapped_exposure: float     # total time spent trapped
+    free_durations: np.ndarray  # uncensored (interior) free periods
+    trapped_durations: np.ndarray
+
+
+def trapping_periods(times, trapped: np.ndarray) -> TrapPeriods:
+    """Events, exposures and interior durations from a (T, F) trapped/free classification."""
+    dt = _uniform_dt(times)
+    s = np.asarray(trapped, dtype=bool)
+    T, F = s.shape
+    # each sample carries dt, the two end samples dt/2 (transitions sit at mid-interval)
+    w = np.full(T, dt)
+    w[0] = w[-1] = 0.5 * dt
+    trapped_exp = float(np.sum(w[:, None] * s))
+    free_exp = float(np.sum(w[:, None] * ~s))
+    ch = s[1:] != s[:-1]
+    n_trap = int(np.sum(ch & s[1:]))
+    n_rel = int(np.sum(ch & ~s[1:]))
+    fd, td = [], []
+    for f in range(F):
+        k = np.flatnonzero(ch[:, f])  # transition between samples k and k+1
+        if k.size >= 2:
+            lengths = np.diff(k) * dt  # interior periods start at k[i]+1 and end at k[i+1]
+            first_state = s[k[:-1] + 1, f]
+            td.append(lengths[first_state])
+            fd.append(lengths[~first_state])
+    cat = lambda a: np.concatenate(a) if a else np.zeros(0)  # noqa: E731
+    return TrapPeriods(n_trap, n_rel, free_exp, trapped_exp, cat(fd), cat(td))
+
+
+def exponential_rate_mle(n_events: int, exposure: float) -> tuple[float, float]:
+    """Censored exponential MLE: rate = n / exposure, se = rate / sqrt(n) (nan without exposure)."""
+    if exposure <= 0:
+        return np.nan, np.nan
+    rate = n_events / exposure
+    return rate, (rate / np.sqrt(n_events) if n_events > 0 else np.nan)
+
+
+def _kolmogorov_q(lam: float) -> float:
+    """Asymptotic P(sqrt(n) D_n > lam) of the Kolmogorov distribution."""
+    if lam <= 0:
+        return 1.0
+    k = np.arange(1, 101)
+    if lam < 1.18:
+        s = np.sum(np.exp(-((2 * k - 1) ** 2) * np.pi ** 2 / (8 * lam * lam)))
+        return float(min(1.0, max(0.0, 1.0 - np.sqrt(2 * np.pi) / lam * s)))
+    s = np.sum((-1.0) ** (k - 1) * np.exp(-2.0 * k * k * lam * lam))
+    return float(min(1.0, max(0.0, 2.0 * s)))
+
+
+def ks_exponential(durations, mean: float) -> tuple[float, float]:
+    """KS statistic and asymptotic p-value of durations against Exp(mean); (nan, nan) if < 5 values."""
+    d = np.sort(np.asarray(durations, dtype=float))
+    n = d.size
+    if n < 5 or not np.isfinite(mean) or mean <= 0:
+        return np.nan, np.nan
+    cdf = 1.0 - np.exp(-d / mean)
+    i = np.arange(1, n + 1)
+    D = float(max(np.max(i / n - cdf), np.max(cdf - (i - 1) / n)))
+    sn = np.sqrt(n)
+    return D, _kolmogorov_q((sn + 0.12 + 0.11 / sn) * D)
+
+
+# ----------------------------------------------------------------------------------------------
+# summary record
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrajectoryStats:
+    """Everything the table needs from one run (or several runs combined), JSON-serialisable."""
+
+    v_w: float
+    v_p: float
+    v_p_se: float
+    lam: float
+    lam_se: float
+    D: float
+    D_se: float
+    delta: float
+    delta_se: float
+    n_trap_events: int
+    n_release_events: int
+    free_exposure: float
+    trapped_exposure: float
+    tau_f: float
+    tau_f_se: float
+    tau_t: float
+    tau_t_se: float
+    l_f: float
+    l_f_se: float
+    l_t: float
+    l_t_se: float
+    ks_free: float
+    ks_free_p: float
+    ks_trapped: float
+    ks_trapped_p: float
+    n_fines: float
+    duration: float
+    n_seeds: int = 1
+    free_durations: tuple = field(default=(), repr=False)
+    trapped_durations: tuple = field(default=(), repr=False)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["free_durations"] = [float(x) for x in self.free_durations]
+        d["trapped_durations"] = [float(x) for x in self.trapped_durations]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrajectoryStats":
+        names = {f.name for f in fields(cls)}
+        kw = {k: v for k, v in d.items() if k in names}
+        kw["free_durations"] = tuple(float(x) for x in kw.get("free_durations", ()))
+        kw["trapped_durations"] = tuple(float(x) for x in kw.get("trapped_durations", ()))
+        return cls(**kw)
+
+
+def _length(tau: float, tau_se: float, v: float, v_se: float) -> tuple[float, float]:
+    """l = tau |v| with se from relative errors; inf tau -> (inf, nan); nan stays nan."""
+    v = abs(v)
+    if not np.isfinite(tau):
+        return (np.inf, np.nan) if (tau == np.inf and v > 0) else (np.nan, np.nan)
+    l = tau * v
+    rel = np.hypot(tau_se / tau if tau > 0 else np.nan, v_se / v if v > 0 else np.nan)
+    return l, l * rel
+
+
+def _trap_summary(n_trap, n_rel, free_exp, trap_exp, fd, td, v_p, v_p_se) -> dict:
+    kf, kf_se = exponential_rate_mle(n_trap, free_exp)
+    kt, kt_se = exponential_rate_mle(n_rel, trap_exp)
+    # tau = 1/rate; rate 0 over positive exposure -> inf (never observed); se(tau) = tau/sqrt(n)
+    tau_f = (np.inf if kf == 0 else 1.0 / kf) if np.isfinite(kf) else np.nan
+    tau_t = (np.inf if kt == 0 else 1.0 / kt) if np.isfinite(kt) else np.nan
+    tau_f_se = tau_f / np.sqrt(n_trap) if n_trap > 0 and np.isfinite(tau_f) else np.nan
+    tau_t_se = tau_t / np.sqrt(n_rel) if n_rel > 0 and np.isfinite(tau_t) else np.nan
+    l_f, l_f_se = _length(tau_f, tau_f_se, v_p, v_p_se)
+    l_t, l_t_se = _length(tau_t, tau_t_se, v_p, v_p_se)
+    ksf, ksfp = ks_exponential(fd, tau_f)
+    kst, kstp = ks_exponential(td, tau_t)
+    return dict(n_trap_events=int(n_trap), n_release_events=int(n_rel), free_exposure=float(free_exp),
+                trapped_exposure=float(trap_exp), tau_f=tau_f, tau_f_se=tau_f_se, tau_t=tau_t,
+                tau_t_se=tau_t_se, l_f=l_f, l_f_se=l_f_se, l_t=l_t, l_t_se=l_t_se, ks_free=ksf,
+                ks_free_p=ksfp, ks_trapped=kst, ks_trapped_p=kstp,
+                free_durations=tuple(float(x) for x in fd), trapped_durations=tuple(float(x) for x in td))
+
+
+def trajectory_statistics(times, positions, flow_dir, v_w: float, *, speed_threshold: float,
+                          window: float, fit_start_fraction: float = 0.2, n_bootstrap: int = 200,
+                          seed: int = 0) -> TrajectoryStats:
+    """All trajectory statistics of one run.
+
+    times (T,) uniform; positions (T, F, 3) unwrapped; flow_dir: water flow direction; v_w > 0: pore
+    water speed q/Phi along flow_dir; speed_threshold, window: trapped-state detection (see module doc).
+    """
+    times = np.asarray(times, dtype=float)
+    _uniform_dt(times)
+    if not v_w > 0:
+        raise ValueError("v_w must be > 0 (pore water speed along flow_dir)")
+    xi = along_flow(positions, flow_dir)
+    v_p, v_p_se = advective_velocity(times, xi, fit_start_fraction)
+    D, D_se = dispersion_coefficient(times, xi, fit_start_fraction, n_bootstrap, seed)
+    tp = trapping_periods(times, classify_trapped(times, positions, speed_threshold, window))
+    trap = _trap_summary(tp.n_trap_events, tp.n_release_events, tp.free_exposure, tp.trapped_exposure,
+                         tp.free_durations, tp.trapped_durations, v_p, v_p_se)
+    return TrajectoryStats(v_w=float(v_w), v_p=v_p, v_p_se=v_p_se, lam=v_p / v_w, lam_se=v_p_se / v_w,
+                           D=D, D_se=D_se, delta=D / v_w, delta_se=D_se / v_w,
+                           n_fines=float(xi.shape[1]), duration=float(times[-1] - times[0]), **trap)
+
+
+def _mean_se(vals: Sequence[float], ses: Sequence[float]) -> tuple[float, float]:
+    """Mean over seeds; se = std(ddof=1)/sqrt(n) for n >= 2, the run's own se for n = 1."""
+    v = np.asarray(vals, dtype=float)
+    if v.size == 1:
+        return float(v[0]), float(ses[0])
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size))
+
+
+def combine_seeds(runs: Sequence[TrajectoryStats]) -> TrajectoryStats:
+    """Combine independent runs (seeds).
+
+    v_p, D, lambda, delta: mean over runs with the across-run standard error (n >= 2).  Trapping:
+    events and exposures are pooled (one censored-exponential MLE over all runs), l = tau |mean v_p|.
+    """
+    if not runs:
+        raise ValueError("combine_seeds needs at least one run")
+    g = lambda name: [getattr(r, name) for r in runs]  # noqa: E731
+    v_p, v_p_se = _mean_se(g("v_p"), g("v_p_se"))
+    D, D_se = _mean_se(g("D"), g("D_se"))
+    lam, lam_se = _mean_se(g("lam"), g("lam_se"))
+    delta, delta_se = _mean_se(g("delta"), g("delta_se"))
+    trap = _trap_summary(sum(g("n_trap_events")), sum(g("n_release_events")), sum(g("free_exposure")),
+                         sum(g("trapped_exposure")), np.concatenate([np.asarray(x) for x in g("free_durations")]),
+                         np.concatenate([np.asarray(x) for x in g("trapped_durations")]), v_p, v_p_se)
+    return TrajectoryStats(v_w=float(np.mean(g("v_w"))), v_p=v_p, v_p_se=v_p_se, lam=lam, lam_se=lam_se,
+                           D=D, D_se=D_se, delta=delta, delta_se=delta_se,
+                           n_fines=float(np.mean(g("n_fines"))), duration=float(np.mean(g("duration"))),
+                           n_seeds=int(sum(g("n_seeds"))), **trap)
+
+
+# ----------------------------------------------------------------------------------------------
+# synthetic reference process (validation of the estimators)
+# ----------------------------------------------------------------------------------------------
+def telegraph_expectations(v: float, D0: float, tau_f: float, tau_t: float) -> dict:
+    """Exact asymptotic v_p and D of `simulate_telegraph` (two-state Markov velocity + Brownian in free time).
+
+    v_p = p_f v, D = p_f D0 + v^2 tau_f^2 tau_t^2 / (tau_f + tau_t)^3, p_f = tau_f / (tau_f + tau_t).
+    tau_t = 0 (or tau_f = inf) means no trapping: v_p = v, D = D0.
+    """
+    if tau_t == 0 or not np.isfinite(tau_f):
+        return {"v_p": v, "D": D0}
+    s = tau_f + tau_t
+    return {"v_p": v * tau_f / s, "D": D0 * tau_f / s + v * v * tau_f ** 2 * tau_t ** 2 / s ** 3}
+
+
+def simulate_telegraph(n_fines: int, times, *, v: float, D0: float, tau_f: float, tau_t: float,
+                       flow_dir=(1.0, 0.0, 0.0), jitter: float = 0.0, seed: int = 0,
+                       trapped_sampler: Callable | None = None) -> np.ndarray:
+    """Unwrapped positions (T, F, 3) of fines that drift at v along flow_dir with isotropic Brownian
+    diffusion D0 while free, and stop while trapped; free/trapped lifetimes are exponential with means
+    tau_f, tau_t (exact continuous-time simulation, started in the stationary state).  tau_f = inf
+    gives no trapping.  `jitter`: iid Gaussian noise (std, per component) added to every sample.
+    `trapped_sampler(rng, n)` replaces the exponential trapped lifetimes (non-exponential tests).
+    """
+    times = np.asarray(times, dtype=float)
+    rng = np.random.default_rng(seed)
+    e = np.asarray(flow_dir, dtype=float)
+    e = e / np.linalg.norm(e)
+    T = times.size
+    span = times[-1] - times[0]
+    free_time = np.empty((T, n_fines))
+    trap = np.isfinite(tau_f) and tau_t > 0
+    p_free = tau_f / (tau_f + tau_t) if trap else 1.0
+    for f in range(n_fines):
+        if not trap:
+            free_time[:, f] = times - times[0]
+            continue
+        state_free = rng.random() < p_free
+        # stationary start: by memorylessness the residual life is exponential with the same mean
+        # (for a non-exponential trapped sampler the first period is simply drawn from it)
+        bounds, states, t = [0.0], [], 0.0
+        while t <= span:
+            if state_free:
+                d = rng.exponential(tau_f)
+            else:
+                d = trapped_sampler(rng, 1)[0] if trapped_sampler else rng.exponential(tau_t)
+            states.append(state_free)
+            t += d
+            bounds.append(t)
+            state_free = not state_free
+        bounds = np.asarray(bounds)
+        states = np.asarray(states)
+        seg_free = np.diff(bounds) * states
+        cum_free = np.concatenate(([0.0], np.cumsum(seg_free)))
+        tt = times - times[0]
+        k = np.searchsorted(bounds, tt, side="right") - 1
+        free_time[:, f] = cum_free[k] + states[k] * (tt - bounds[k])
+    ds = np.diff(free_time, axis=0, prepend=free_time[:1])  # free-time increments, >= 0
+    steps = rng.standard_normal((T, n_fines, 3)) * np.sqrt(2.0 * D0 * ds)[:, :, None]
+    steps += (v * ds)[:, :, None] * e
+    x = np.cumsum(steps, axis=0)
+    if jitter > 0:
+        x += jitter * rng.standard_normal(x.shape)
+    return x

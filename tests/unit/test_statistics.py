@@ -1,0 +1,152 @@
+"""Trajectory statistics (micro/statistics.py) on synthetic trajectories with known answers.
+
+The reference process (simulate_telegraph) is exact in continuous time: drift v and Brownian D0 while
+free, at rest while trapped, exponential lifetimes tau_f, tau_t.  Its asymptotic v_p and D are closed
+forms (telegraph_expectations).  Estimates must agree within 3 of their OWN standard errors, and a
+replicate study checks that those standard errors are honest (z-scores of unit spread).
+"""
+import numpy as np
+import pytest
+
+from micro.statistics import (TrajectoryStats, advective_velocity, along_flow, classify_trapped,
+                              combine_seeds, dispersion_coefficient, exponential_rate_mle,
+                              ks_exponential, simulate_telegraph, telegraph_expectations,
+                              trajectory_statistics, trapping_periods)
+
+E = np.array([0.0, 0.6, 0.8])  # flow direction not along an axis on purpose
+
+
+def z(est, se, true):
+    return (est - true) / se
+
+
+@pytest.fixture(scope="module")
+def trapped_run():
+    # tau >> detection window (0.2) >> dt, so short-period losses are ~ w/(2 tau) = 1% (< 1 se);
+    # free displacement over the window (0.2) beats Brownian noise sqrt(2 D0 w) = 2e-3 by 100x.
+    times = np.arange(0, 1500.0 + 1e-9, 0.05)
+    p = dict(v=1.0, D0=1e-5, tau_f=20.0, tau_t=10.0)
+    x = simulate_telegraph(60, times, flow_dir=E, jitter=1e-4, seed=11, **p)
+    st = trajectory_statistics(times, x, E, v_w=2.0, speed_threshold=0.5, window=0.2, seed=1)
+    return p, st
+
+
+def test_telegraph_recovers_all_parameters(trapped_run):
+    p, st = trapped_run
+    ex = telegraph_expectations(p["v"], p["D0"], p["tau_f"], p["tau_t"])
+    assert abs(z(st.v_p, st.v_p_se, ex["v_p"])) < 3
+    assert abs(z(st.lam, st.lam_se, ex["v_p"] / 2.0)) < 3
+    assert abs(z(st.D, st.D_se, ex["D"])) < 3
+    assert abs(z(st.delta, st.delta_se, ex["D"] / 2.0)) < 3
+    assert abs(z(st.tau_f, st.tau_f_se, p["tau_f"])) < 3
+    assert abs(z(st.tau_t, st.tau_t_se, p["tau_t"])) < 3
+    l_f, l_t = p["tau_f"] * ex["v_p"], p["tau_t"] * ex["v_p"]
+    assert abs(z(st.l_f, st.l_f_se, l_f)) < 3 and abs(z(st.l_t, st.l_t_se, l_t)) < 3
+    # the errors are meaningful, not huge: ~2% on tau (3000 events), ~20% on D (60 fines)
+    assert st.tau_f_se / st.tau_f < 0.03 and st.D_se / st.D < 0.3
+    # exposures add up to the observed time; exponential lifetimes pass the KS check
+    assert st.free_exposure + st.trapped_exposure == pytest.approx(60 * 1500.0, rel=1e-12)
+    assert st.ks_free_p > 1e-3 and st.ks_trapped_p > 1e-3
+
+
+def test_no_trapping_gives_infinite_l_f():
+    # drift + strong dispersion (Peclet over the window v w / sqrt(2 D0 w) = 7)
+    times = np.arange(0, 200.0 + 1e-9, 0.1)
+    x = simulate_telegraph(200, times, v=1.0, D0=0.05, tau_f=np.inf, tau_t=0.0, flow_dir=E, seed=5)
+    st = trajectory_statistics(times, x, E, v_w=1.25, speed_threshold=0.25, window=5.0, seed=2)
+    assert st.n_trap_events == 0 and st.l_f == np.inf and st.tau_f == np.inf and np.isnan(st.l_f_se)
+    assert np.isnan(st.l_t) and np.isnan(st.tau_t) and st.trapped_exposure == 0
+    assert abs(z(st.v_p, st.v_p_se, 1.0)) < 3 and abs(z(st.D, st.D_se, 0.05)) < 3
+    # combining seeds without events keeps inf
+    c = combine_seeds([st, st])
+    assert c.l_f == np.inf and c.n_seeds == 2
+
+
+def test_standard_errors_are_honest_over_replicates():
+    # 40 independent replicates: z-scores of v_p, D, tau_f, tau_t must have unit spread (coverage).
+    # 100 fines: with ~30 the bootstrap se of D is ~25% low (skewed variance distribution; measured).
+    # tau >> dt keeps the detection bias (~dt/tau, periods shorter than ~dt are not seen) below 0.3 se.
+    times = np.arange(0, 600.0 + 1e-9, 0.1)
+    p = dict(v=1.0, D0=1e-4, tau_f=30.0, tau_t=15.0)
+    ex = telegraph_expectations(**p)
+    zs = {"v_p": [], "D": [], "tau_f": [], "tau_t": []}
+    for r in range(40):
+        x = simulate_telegraph(100, times, seed=100 + r, **p)
+        st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.5, window=0.2,
+                                   n_bootstrap=100, seed=r)
+        zs["v_p"].append(z(st.v_p, st.v_p_se, ex["v_p"]))
+        zs["D"].append(z(st.D, st.D_se, ex["D"]))
+        zs["tau_f"].append(z(st.tau_f, st.tau_f_se, p["tau_f"]))
+        zs["tau_t"].append(z(st.tau_t, st.tau_t_se, p["tau_t"]))
+    for k, v in zs.items():
+        v = np.asarray(v)
+        # the sample std of 40 unit normals lies in [0.75, 1.3] with probability > 99%;
+        # their mean within 3/sqrt(40) = 0.47 of 0
+        assert 0.7 < v.std(ddof=1) < 1.4, (k, v.std(ddof=1))
+        assert abs(v.mean()) < 0.6, (k, v.mean())
+        assert np.mean(np.abs(v) < 3) >= 0.95, k
+
+
+def test_censored_exponential_mle_beats_naive_mean():
+    rng = np.random.default_rng(0)
+    tau, cut = 1.0, 1.0
+    d = rng.exponential(tau, 4000)
+    n = int(np.sum(d < cut))
+    rate, se = exponential_rate_mle(n, float(np.sum(np.minimum(d, cut))))
+    assert abs((1 / rate - tau) / (se / rate ** 2)) < 3
+    assert np.mean(d[d < cut]) < 0.5 * tau  # ignoring censoring would be badly biased
+    assert exponential_rate_mle(0, 5.0) == (0.0, pytest.approx(np.nan, nan_ok=True))
+    assert np.isnan(exponential_rate_mle(0, 0.0)[0])
+
+
+def test_ks_detects_non_exponential_lifetimes():
+    rng = np.random.default_rng(1)
+    e = rng.exponential(2.0, 500)
+    assert ks_exponential(e, 2.0)[1] > 1e-3
+    assert ks_exponential(np.full(500, 2.0) + 0.1 * rng.random(500), 2.0)[1] < 1e-6
+    # trajectories with fixed-length traps: the fit flags them
+    times = np.arange(0, 600.0 + 1e-9, 0.05)
+    x = simulate_telegraph(20, times, v=1.0, D0=1e-6, tau_f=10.0, tau_t=5.0, seed=3,
+                           trapped_sampler=lambda r, n: np.full(n, 5.0))
+    st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.5, window=0.2)
+    assert st.ks_trapped_p < 1e-6 and st.ks_free_p > 1e-3
+
+
+def test_periods_on_a_hand_made_sequence():
+    times = np.arange(10) * 0.5
+    s = np.array([0, 0, 1, 1, 1, 0, 0, 0, 1, 1], bool)[:, None]
+    tp = trapping_periods(times, s)
+    assert (tp.n_trap_events, tp.n_release_events) == (2, 1)
+    # free: 1.5 samples + 3 samples; trapped 3 samples + 1.5 samples (end samples weigh dt/2)
+    assert tp.free_exposure == pytest.approx(4.5 * 0.5) and tp.trapped_exposure == pytest.approx(4.5 * 0.5)
+    np.testing.assert_allclose(tp.trapped_durations, [1.5])  # interior periods only
+    np.testing.assert_allclose(tp.free_durations, [1.5])
+
+
+def test_building_blocks_closed_forms():
+    t = np.linspace(0, 10, 101)
+    # deterministic drift: exact slope, zero spread
+    x = np.zeros((101, 4, 3))
+    x[:, :, 1] = 0.3 * t[:, None] * np.arange(1, 5)
+    xi = along_flow(x, (0, 2.0, 0))
+    v, se = advective_velocity(t, xi, 0.0)
+    assert v == pytest.approx(0.3 * 2.5, rel=1e-13)
+    # spread growing as sigma^2 = 2 D t exactly (xi = +-sqrt(2 D t)): D recovered to round-off
+    D = 0.7
+    xi2 = np.sqrt(2 * D * t)[:, None] * np.array([-1.0, 1.0])  # centred, spread sqrt(2 D t)
+    Dh, _ = dispersion_coefficient(t, xi2 * np.sqrt(0.5), 0.0, n_bootstrap=0)  # var(ddof=1) of +-a is 2a^2
+    assert Dh == pytest.approx(D, rel=1e-12)
+    # a fine at rest is trapped, a moving one is not
+    y = np.zeros((101, 2, 3))
+    y[:, 1, 0] = t
+    tr = classify_trapped(t, y, speed_threshold=0.5, window=0.4)
+    assert tr[:, 0].all() and not tr[:, 1].any()
+    with pytest.raises(ValueError):
+        classify_trapped(np.r_[0, 1, 3.0], y[:3], 0.5, 0.4)
+
+
+def test_stats_json_round_trip(trapped_run):
+    import json
+    _, st = trapped_run
+    back = TrajectoryStats.from_dict(json.loads(json.dumps(st.to_dict())))
+    assert back == st

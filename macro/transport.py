@@ -1,0 +1,530 @@
+"""Transport of free fines Cf and exchange with trapped fines Ct (DESIGN 2, eqs. 3-4).
+
+    dCf/dt + div(v_p Cf) - div(D grad Cf) = -k_f Cf + k_t Ct + f_f
+    dCt/dt =                                 k_f Cf - k_t Ct + f_t
+
+v_w = q_w/Phi, v_p = lambda v_w, D = |v_w| delta_L (isotropic) or, with transverse dispersion,
+D = |v_w| (delta_T I + (delta_L - delta_T) v v^T/|v|^2); k_f = |v_p|/l_f, k_t = |v_p|/l_t.
+Every integrand is weighted by r in axisymmetric runs; reported totals include 2 pi.
+
+Boundaries: on an inlet the total flux is prescribed, -(v_p Cf - D grad Cf).n = -(v_p.n) C_in; on every
+boundary water leaving carries Cf out by advection (zero dispersive flux); elsewhere the flux is zero.
+
+Spatial schemes
+* "dg0_upwind": cell averages, upwind facet fluxes from the facet normal flux of q_w (single-valued for
+  RT1; averaged for a DG0 flux), two-point dispersive fluxes between cell centres (consistent on
+  K-orthogonal meshes such as rectangles; drops the cross terms of a tensor). With backward Euler the
+  system matrix is an M-matrix for any dt: positive, locally conservative, no new extrema.
+* "p1_galerkin": continuous P1 Galerkin in conservative weak form (globally conservative). Second order in
+  h for cell Peclet numbers below about 2; oscillates above (use dg0_upwind there).
+Ct lives on the same dofs (cells or vertices) with the exchange lumped, so Ct is eliminated locally in
+every implicit stage (macro.exchange) and the mass Sum m_i (Cf_i + Ct_i) is conserved to round-off.
+
+Time schemes: "backward_euler" (default for dg0_upwind; positivity for any dt), "crank_nicolson",
+"tr_bdf2" (default for p1_galerkin; L-stable, second order, one matrix for both stages).
+The system matrices are assembled once per `set_coefficients` and factorised once per (coefficients, dt).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import ufl
+import ufl.core.expr
+
+from macro import exchange
+from macro.domain import Domain
+from macro.fem_import import MPI, PETSc, dolfinx
+
+import dolfinx.fem.petsc as fem_petsc  # noqa: E402  (after the safe import above)
+
+fem = dolfinx.fem
+
+SCHEMES = ("dg0_upwind", "p1_galerkin")
+TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")
+DEFAULT_TIME_SCHEME = {"dg0_upwind": "backward_euler", "p1_galerkin": "tr_bdf2"}
+DEFAULT_PETSC_OPTIONS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
+_TINY = 1.0e-300
+
+
+class TransportSettingsError(ValueError):
+    """Invalid transport setting (scheme name, time scheme, missing coefficient...)."""
+
+
+@dataclass(frozen=True)
+class _Tableau:
+    """Stiffly accurate DIRK with constant diagonal; stage 0 explicit when explicit_first."""
+
+    c: tuple[float, ...]
+    a: tuple[tuple[float, ...], ...]
+    explicit_first: bool
+
+    @property
+    def diagonal(self) -> float:
+        return self.a[-1][-1]
+
+
+_G = 2.0 - math.sqrt(2.0)
+_TABLEAUX = {
+    "backward_euler": _Tableau(c=(1.0,), a=((1.0,),), explicit_first=False),
+    "crank_nicolson": _Tableau(c=(0.0, 1.0), a=((0.0,), (0.5, 0.5)), explicit_first=True),
+    # TR-BDF2 (Bank et al. 1985; Hosea & Shampine 1996) written as an ESDIRK, gamma = 2 - sqrt(2)
+    "tr_bdf2": _Tableau(c=(0.0, _G, 1.0),
+                        a=((0.0,), (_G / 2, _G / 2), (math.sqrt(2) / 4, math.sqrt(2) / 4, _G / 2)),
+                        explicit_first=True),
+}
+
+
+@dataclass
+class StepInfo:
+    """What one step did. Volumes are fines volumes [m^3] over the step (2 pi included)."""
+
+    t: float
+    dt: float
+    iterations: int
+    cf_min: float
+    cf_max: float
+    ct_min: float | None
+    ct_max: float | None
+    inflow: float
+    outflow: float
+    source: float
+    outflow_by_boundary: dict[str, float]
+
+
+InletValue = float | Callable[[float], float] | ufl.core.expr.Expr
+
+
+class FinesTransport:
+    """Free (and trapped) fines transport on a Domain. See the module docstring for the equations."""
+
+    def __init__(self, domain: Domain, scheme: str = "dg0_upwind", trapping: bool = True,
+                 dispersion: bool = True, transverse_dispersion: bool = False,
+                 time_scheme: str | None = None, petsc_options: dict | None = None,
+                 prefix: str = "transport_"):
+        if scheme not in SCHEMES:
+            raise TransportSettingsError(f"transport scheme '{scheme}' unknown; allowed: {', '.join(SCHEMES)}")
+        time_scheme = time_scheme or DEFAULT_TIME_SCHEME[scheme]
+        if time_scheme not in TIME_SCHEMES:
+            raise TransportSettingsError(
+                f"transport time scheme '{time_scheme}' unknown; allowed: {', '.join(TIME_SCHEMES)}")
+        self.domain = domain
+        self.scheme = scheme
+        self.time_scheme = time_scheme
+        self.trapping = bool(trapping)
+        self.dispersion = bool(dispersion)
+        self.transverse_dispersion = bool(transverse_dispersion) and self.dispersion
+        self._tableau = _TABLEAUX[time_scheme]
+        mesh = domain.mesh
+        self._mesh = mesh
+        element = ("DG", 0) if scheme == "dg0_upwind" else ("Lagrange", 1)
+        self.V = fem.functionspace(mesh, element)
+        self._Q0 = fem.functionspace(mesh, ("DG", 0))
+        self.Cf = fem.Function(self.V, name="Cf")
+        self.Ct = fem.Function(self.V, name="Ct") if self.trapping else None
+        self.time = fem.Constant(mesh, PETSc.ScalarType(0.0))  # stage time seen by UFL inlet/source data
+        self.t = 0.0
+        self.cumulative_inflow = 0.0
+        self.cumulative_outflow = 0.0
+        self.cumulative_source = 0.0
+        self.counts = {"steps": 0, "matrix_assemblies": 0, "factorisations": 0, "linear_solves": 0}
+        self._inlets: dict[str, InletValue] = {}
+        self._sources = (None, None)
+        self._forms_ready = False
+        self._S = None
+        self._S_key = None
+        self._ksp = PETSc.KSP().create(mesh.comm)
+        self._ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        for key, value in (petsc_options or DEFAULT_PETSC_OPTIONS).items():
+            opts[f"{prefix}{key}"] = value
+        self._ksp.setFromOptions()
+        self._build_geometry()
+
+    # ------------------------------------------------------------------ setup
+    def _build_geometry(self) -> None:
+        """Mass matrix, lumped masses and (DG0) cell centres: independent of the coefficients."""
+        mesh, V = self._mesh, self.V
+        c, w = ufl.TrialFunction(V), ufl.TestFunction(V)
+        self._r = self.domain.radius_weight()
+        dx = ufl.Measure("dx", domain=mesh)
+        self._M = fem_petsc.assemble_matrix(fem.form(c * w * self._r * dx))
+        self._M.assemble()
+        self._m = self._assemble_vec(fem.form(w * self._r * dx))  # lumped (row-sum) masses
+        tdim = mesh.topology.dim
+        n_cells = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+        h_cells = mesh.h(tdim, np.arange(n_cells, dtype=np.int32))
+        self._h = np.empty(n_cells)
+        self._h[self._Q0.dofmap.list[:, 0]] = h_cells  # cell size per DG0 dof
+
+    def _assemble_vec(self, form) -> PETSc.Vec:
+        vec = fem_petsc.assemble_vector(form)
+        vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return vec
+
+    def _new_dg0(self, name: str) -> "fem.Function":
+        return fem.Function(self._Q0, name=name)
+
+    @staticmethod
+    def _assign(target: "fem.Function", value) -> None:
+        if isinstance(value, (int, float)):
+            target.x.array[:] = float(value)
+        elif isinstance(value, fem.Function) and value.function_space == target.function_space:
+            target.x.array[:] = value.x.array
+        else:
+            target.interpolate(value)
+        target.x.scatter_forward()
+
+    def _build_forms(self, q_space) -> None:
+        mesh, V = self._mesh, self.V
+        self._q = fem.Function(q_space, name="q_w")
+        self._phi = self._new_dg0("porosity")
+        self._lam = self._new_dg0("lambda")
+        gdim = mesh.geometry.dim
+        points = self._Q0.element.interpolation_points
+        self._speed = self._new_dg0("speed_p")  # |v_p| at cell centres
+        self._speed_expr = fem.Expression(self._lam * ufl.sqrt(ufl.dot(self._q, self._q)) / self._phi, points)
+        if self.dispersion and self.scheme == "dg0_upwind":
+            self._vcell = fem.Function(fem.functionspace(mesh, ("DG", 0, (gdim,))), name="v_w_cell")
+            self._vcell_expr = fem.Expression(self._q / self._phi, points)
+        if self.dispersion:
+            self._dL = self._new_dg0("delta_L")
+            self._dT = self._new_dg0("delta_T") if self.transverse_dispersion else None
+        if self.trapping:
+            self._lf = np.zeros(0)
+            self._kf = self._new_dg0("k_f")
+            self._kt = self._new_dg0("k_t")
+        c, w = ufl.TrialFunction(V), ufl.TestFunction(V)
+        n = ufl.FacetNormal(mesh)
+        r = self._r
+        beta = self._lam / self._phi  # v_p = beta q_w
+        qn = ufl.dot(self._q, n)
+        q_out = 0.5 * (qn + abs(qn))
+        self._q_in = 0.5 * (abs(qn) - qn)
+        self._beta = beta
+        ds = self.domain.ds()
+        if self.scheme == "dg0_upwind":
+            rs = r("+") if self.domain.axisymmetric else 1.0
+            qf = ufl.dot(ufl.avg(self._q), n("+"))
+            up, down = 0.5 * (qf + abs(qf)), 0.5 * (abs(qf) - qf)
+            flux = up * beta("+") * c("+") - down * beta("-") * c("-")
+            a_form = flux * ufl.jump(w) * rs * ufl.dS + q_out * beta * c * w * r * ds
+            if self.dispersion:
+                self._xc = fem.Function(self._vcell.function_space, name="cell_centre")
+                self._xc.interpolate(fem.Expression(ufl.SpatialCoordinate(mesh), points))
+                dist = ufl.dot(self._xc("-") - self._xc("+"), n("+"))
+                d_plus, d_minus = self._normal_dispersion("+", n("+")), self._normal_dispersion("-", n("+"))
+                d_face = 2.0 * d_plus * d_minus / (d_plus + d_minus + _TINY)
+                a_form = a_form + d_face / dist * ufl.jump(c) * ufl.jump(w) * rs * ufl.dS
+        else:
+            a_form = -beta * c * ufl.dot(self._q, ufl.grad(w)) * r * ufl.dx + q_out * beta * c * w * r * ds
+            if self.dispersion:
+                v = self._q / self._phi
+                speed = ufl.sqrt(ufl.dot(v, v))
+                if self.transverse_dispersion:
+                    eye = ufl.Identity(gdim)
+                    tensor = self._dT * speed * eye + (self._dL - self._dT) * ufl.outer(v, v) / ufl.max_value(speed, _TINY)
+                    flux = ufl.dot(tensor, ufl.grad(c))
+                else:
+                    flux = self._dL * speed * ufl.grad(c)
+                a_form = a_form + ufl.dot(flux, ufl.grad(w)) * r * ufl.dx
+        self._a_form = fem.form(a_form)
+        self._A = fem_petsc.create_matrix(self._a_form)
+        self._out_forms = {name: fem.form(q_out * beta * w * r * self.domain.ds(name))
+                           for name in self.domain.boundaries}
+        if self.trapping:
+            self._kf_form = fem.form(self._kf * w * r * ufl.dx)
+            self._kt_form = fem.form(self._kt * w * r * ufl.dx)
+        self._inlet_unit_forms: dict[str, object] = {}
+        self._forms_ready = True
+        self._rebuild_inlet_forms()
+
+    def _normal_dispersion(self, side: str, normal):
+        """n.D.n of one cell (DG0 data) for the two-point flux."""
+        v = self._vcell(side)
+        speed = ufl.sqrt(ufl.dot(v, v))
+        if self.transverse_dispersion:
+            vn = ufl.dot(v, normal)
+            return self._dT(side) * speed + (self._dL(side) - self._dT(side)) * vn * vn / ufl.max_value(speed, _TINY)
+        return self._dL(side) * speed
+
+    # ------------------------------------------------------------------ public setup API
+    def set_coefficients(self, q_w: "fem.Function", porosity, lam, delta_L=None, delta_T=None,
+                         l_f=None, l_t=None) -> None:
+        """Set (or update) the flow and the material coefficients; reassembles the transport operator.
+
+        q_w: Darcy flux Function (RT/BDM or DG0 vector); porosity, lam, delta_L [m], delta_T [m], l_f [m]
+        (inf = no trapping), l_t [m]: DG0 Functions or numbers. Lengths for an effect that is off are ignored.
+        """
+        if self.dispersion and delta_L is None:
+            raise TransportSettingsError("dispersion is on but delta_L was not given")
+        if self.transverse_dispersion and delta_T is None:
+            raise TransportSettingsError("transverse dispersion is on but delta_T was not given")
+        if self.trapping and (l_f is None or l_t is None):
+            raise TransportSettingsError("trapping is on but l_f / l_t were not given")
+        if not self._forms_ready or q_w.function_space.ufl_element() != self._q.function_space.ufl_element():
+            self._build_forms(q_w.function_space)
+        self._assign(self._q, q_w)
+        self._assign(self._phi, porosity)
+        self._assign(self._lam, lam)
+        if np.any(self._phi.x.array <= 0):
+            raise TransportSettingsError("porosity must be positive in every cell")
+        self._speed.interpolate(self._speed_expr)
+        if self.dispersion and self.scheme == "dg0_upwind":
+            self._vcell.interpolate(self._vcell_expr)
+        if self.dispersion:
+            self._assign(self._dL, delta_L)
+            if self._dT is not None:
+                self._assign(self._dT, delta_T)
+        if self.trapping:
+            tmp = self._new_dg0("l")
+            self._assign(tmp, l_f)
+            lf = tmp.x.array.copy()
+            self._assign(tmp, l_t)
+            lt = tmp.x.array.copy()
+            kf, kt = exchange.exchange_rates(self.cell_speed(), lf, lt)
+            self._kf.x.array[:] = kf
+            self._kt.x.array[:] = kt
+        self._assemble_operator()
+
+    def cell_speed(self) -> np.ndarray:
+        """|v_p| at the cell centres [m/s] (local cells incl. ghosts)."""
+        return self._speed.x.array
+
+    def _assemble_operator(self) -> None:
+        self._A.zeroEntries()
+        fem_petsc.assemble_matrix(self._A, self._a_form)
+        self._A.assemble()
+        self.counts["matrix_assemblies"] += 1
+        ones = self._A.createVecLeft()
+        ones.set(1.0)
+        self._outflow_vec = self._A.createVecRight()
+        self._A.multTranspose(ones, self._outflow_vec)  # column sums: outflow rate per dof (interior terms cancel)
+        self._out_vecs = {name: self._assemble_vec(f) for name, f in self._out_forms.items()}
+        self._inlet_unit = {name: self._assemble_vec(f) for name, f in self._inlet_unit_forms.items()}
+        if self.trapping:
+            m = self._m.array
+            self._kf_dof = self._assemble_vec(self._kf_form).array / m
+            self._kt_dof = self._assemble_vec(self._kt_form).array / m
+        self._S_key = None
+
+    def set_inlet(self, values: dict[str, InletValue]) -> None:
+        """Incoming free concentration per inlet boundary: a number, a function of time t -> value, or a
+        UFL expression (may use self.time and x). Replaces the previous inlet set."""
+        for name in values:
+            if name not in self.domain.boundaries:
+                raise TransportSettingsError(
+                    f"inlet boundary '{name}' unknown; allowed: {', '.join(self.domain.boundaries)}")
+        self._inlets = dict(values)
+        if self._forms_ready:
+            self._rebuild_inlet_forms()
+            self._inlet_unit = {name: self._assemble_vec(f) for name, f in self._inlet_unit_forms.items()}
+
+    def _rebuild_inlet_forms(self) -> None:
+        w = ufl.TestFunction(self.V)
+        self._inlet_unit_forms, self._inlet_expr_forms = {}, {}
+        for name, value in self._inlets.items():
+            ds = self.domain.ds(name)
+            if isinstance(value, ufl.core.expr.Expr):
+                self._inlet_expr_forms[name] = fem.form(self._q_in * self._beta * value * w * self._r * ds)
+            else:
+                self._inlet_unit_forms[name] = fem.form(self._q_in * self._beta * w * self._r * ds)
+
+    def set_sources(self, free=None, trapped=None) -> None:
+        """Volumetric sources f_f, f_t [1/s] as UFL expressions (may use self.time); for manufactured tests."""
+        w = ufl.TestFunction(self.V)
+        if trapped is not None and not self.trapping:
+            raise TransportSettingsError("a trapped source needs trapping on")
+        self._sources = (None if free is None else fem.form(free * w * self._r * ufl.dx),
+                         None if trapped is None else fem.form(trapped * w * self._r * ufl.dx))
+
+    def set_state(self, cf=None, ct=None) -> None:
+        """Set Cf / Ct from numbers, callables x -> values, Expressions or Functions."""
+        if cf is not None:
+            self._assign(self.Cf, cf)
+        if ct is not None:
+            if not self.trapping:
+                raise TransportSettingsError("trapped concentration given but trapping is off")
+            self._assign(self.Ct, ct)
+
+    # ------------------------------------------------------------------ diagnostics
+    def mass(self) -> tuple[float, float]:
+        """(free, trapped) fines volumes [m^3] incl. 2 pi; trapped is 0.0 without trapping."""
+        comm, f = self._mesh.comm, self.domain.total_factor
+        free = self._m.dot(self.Cf.x.petsc_vec)
+        trapped = self._m.dot(self.Ct.x.petsc_vec) if self.trapping else 0.0
+        return f * free, f * trapped
+
+    def cfl_rate(self) -> float:
+        """max over cells of |v_p|/h [1/s]: the advective Courant number of a step dt is dt * cfl_rate()."""
+        local = float(np.max(self.cell_speed() / self._h)) if self._h.size else 0.0
+        return self._mesh.comm.allreduce(local, op=MPI.MAX)
+
+    def max_cell_peclet(self) -> float:
+        """max over cells of |v_w| h / D (inf without dispersion)."""
+        if not self.dispersion:
+            return math.inf
+        with np.errstate(divide="ignore"):
+            pe = np.where(self._dL.x.array > 0, self._h / np.maximum(self._dL.x.array, _TINY), np.inf)
+        local = float(np.max(pe)) if pe.size else 0.0
+        return self._mesh.comm.allreduce(local, op=MPI.MAX)
+
+    def boundary_rate(self, name: str) -> float:
+        """Instantaneous advective outflow rate of free fines through a boundary [m^3/s] incl. 2 pi."""
+        return self.domain.total_factor * self._out_vecs[name].dot(self.Cf.x.petsc_vec)
+
+    def outlet_concentration(self, name: str = "outlet") -> float:
+        """Outflow-weighted free concentration on a boundary: int (v_p.n)+ Cf / int (v_p.n)+."""
+        weight = self._out_vecs[name].sum()
+        return self._out_vecs[name].dot(self.Cf.x.petsc_vec) / weight if weight > 0 else 0.0
+
+    # ------------------------------------------------------------------ time stepping
+    def _system(self, a: float):
+        key = a
+        if self._S_key != key:
+            if self._S is None:
+                self._S = self._A.duplicate(copy=True)
+            else:
+                self._A.copy(self._S, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            self._S.scale(a)
+            self._S.axpy(1.0, self._M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+            if self.trapping:
+                sink, _ = exchange.implicit_stage_coefficients(a, self._kf_dof, self._kt_dof)
+                diag = self._S.createVecLeft()
+                diag.array[:] = a * self._m.array * sink
+                self._S.setDiagonal(diag, addv=PETSc.InsertMode.ADD_VALUES)
+            self._S.assemble()
+            self._ksp.setOperators(self._S)
+            self._S_key = key
+            self.counts["factorisations"] += 1
+        return self._S
+
+    def _inlet_vector(self, t: float) -> np.ndarray:
+        b = np.zeros_like(self._m.array)
+        for name, vec in self._inlet_unit.items():
+            value = self._inlets[name]
+            b += (value(t) if callable(value) else float(value)) * vec.array
+        if self._inlet_expr_forms:
+            self.time.value = t
+            for form in self._inlet_expr_forms.values():
+                b += self._assemble_vec(form).array
+        return b
+
+    def _source_vectors(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        free, trapped = self._sources
+        if free is None and trapped is None:
+            return None, None
+        self.time.value = t
+        f = None if free is None else self._assemble_vec(free).array.copy()
+        g = None if trapped is None else self._assemble_vec(trapped).array / self._m.array
+        return f, g
+
+    def _rates(self, c: PETSc.Vec, ct: np.ndarray | None, t: float, work: PETSc.Vec):
+        """Cf rate F = -A c + b_in + f + m(-k_f c + k_t ct) (M-weighted), Ct rate f_t, and the budget rates."""
+        self._A.mult(c, work)
+        b = self._inlet_vector(t)
+        f, g = self._source_vectors(t)
+        rate_c = -work.array + b
+        source = 0.0
+        if f is not None:
+            rate_c += f
+            source += f.sum()
+        rate_t = None
+        if self.trapping:
+            m, kf, kt = self._m.array, self._kf_dof, self._kt_dof
+            exch = kf * c.array - kt * ct
+            rate_c -= m * exch
+            rate_t = exch if g is None else exch + g
+            if g is not None:
+                source += float(m @ g)
+        outflow = self._outflow_vec.dot(c)
+        outs = {name: vec.dot(c) for name, vec in self._out_vecs.items()}
+        return rate_c, rate_t, b.sum(), outflow, source, outs
+
+    def step(self, dt: float) -> StepInfo:
+        """Advance Cf (and Ct) by dt with the chosen time scheme; updates cumulative budgets."""
+        if not self._forms_ready:
+            raise TransportSettingsError("set_coefficients must be called before step")
+        if not dt > 0:
+            raise ValueError("time step must be positive")
+        tab = self._tableau
+        a = dt * tab.diagonal
+        S = self._system(a)
+        comm = self._mesh.comm
+        c_vec = self.Cf.x.petsc_vec
+        work = c_vec.duplicate()
+        Mc0 = c_vec.duplicate()
+        self._M.mult(c_vec, Mc0)
+        Mc0 = Mc0.array.copy()
+        ct0 = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
+        stage_rates: list[tuple] = []
+        iterations = 0
+        t0 = self.t
+        n_stages = len(tab.c)
+        if tab.explicit_first:
+            stage_rates.append(self._rates(c_vec, ct0, t0, work))
+        rhs = c_vec.duplicate()
+        sol = c_vec.duplicate()
+        for i in range(1 if tab.explicit_first else 0, n_stages):
+            ts = t0 + tab.c[i] * dt
+            row = tab.a[i]
+            rhs_c = Mc0.copy()
+            rhs_t = ct0.copy() if self.trapping else None
+            for j, r in enumerate(stage_rates):
+                if row[j] != 0.0:
+                    rhs_c += dt * row[j] * r[0]
+                    if self.trapping:
+                        rhs_t += dt * row[j] * r[1]
+            b = self._inlet_vector(ts)
+            f, g = self._source_vectors(ts)
+            rhs_c += a * b
+            if f is not None:
+                rhs_c += a * f
+            if self.trapping:
+                rt = rhs_t if g is None else rhs_t + a * g
+                _, carry = exchange.implicit_stage_coefficients(a, self._kf_dof, self._kt_dof)
+                rhs_c += a * self._m.array * carry * rt
+            rhs.array[:] = rhs_c
+            self._ksp.solve(rhs, sol)
+            reason = self._ksp.getConvergedReason()
+            if reason < 0:
+                raise RuntimeError(f"transport linear solve failed (PETSc reason {reason})")
+            iterations += self._ksp.getIterationNumber()
+            self.counts["linear_solves"] += 1
+            sol.copy(c_vec)
+            self.Cf.x.scatter_forward()
+            if self.trapping:
+                self.Ct.x.petsc_vec.array[:] = exchange.trapped_from_stage(a, rt, c_vec.array, self._kf_dof, self._kt_dof)
+                self.Ct.x.scatter_forward()
+            ct_now = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
+            stage_rates.append(self._rates(c_vec, ct_now, ts, work))
+        weights = tab.a[-1]
+        factor = self.domain.total_factor * dt
+        inflow = factor * sum(wj * r[2] for wj, r in zip(weights, stage_rates))
+        outflow = factor * sum(wj * r[3] for wj, r in zip(weights, stage_rates))
+        source = factor * sum(wj * r[4] for wj, r in zip(weights, stage_rates))
+        outs = {name: factor * sum(wj * r[5][name] for wj, r in zip(weights, stage_rates))
+                for name in self._out_vecs}
+        inflow, outflow, source = (comm.allreduce(x, op=MPI.SUM) for x in (inflow, outflow, source))
+        self.t = t0 + dt
+        self.cumulative_inflow += inflow
+        self.cumulative_outflow += outflow
+        self.cumulative_source += source
+        self.counts["steps"] += 1
+        for v in (work, rhs, sol):
+            v.destroy()
+        cf = self.Cf.x.array
+        ct = self.Ct.x.array if self.trapping else None
+        return StepInfo(
+            t=self.t, dt=dt, iterations=iterations,
+            cf_min=comm.allreduce(float(cf.min()), op=MPI.MIN), cf_max=comm.allreduce(float(cf.max()), op=MPI.MAX),
+            ct_min=None if ct is None else comm.allreduce(float(ct.min()), op=MPI.MIN),
+            ct_max=None if ct is None else comm.allreduce(float(ct.max()), op=MPI.MAX),
+            inflow=inflow, outflow=outflow, source=source, outflow_by_boundary=outs)
+
+    def balance_error(self, initial_mass: float) -> float:
+        """(free + trapped) - initial - inflow + outflow - source [m^3]: zero to round-off for these schemes."""
+        free, trapped = self.mass()
+        return free + trapped - initial_mass - self.cumulative_inflow + self.cumulative_outflow - self.cumulative_source

@@ -1,0 +1,90 @@
+"""Small column and strip domains with a prescribed uniform Darcy flux, for transport verification and benchmarks.
+
+These builders stand in for the gmsh meshes and the Darcy solve when a test needs a known flow field:
+boundaries are tagged `inlet` (top, z = L), `outlet` (z = 0) and, in 2-D, `wall` (r = R) and `axis` (r = 0).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from macro.domain import Domain
+from macro.fem_import import MPI, dolfinx
+
+BOUNDARY_IDS = {"inlet": 1, "outlet": 2, "wall": 3, "axis": 4}
+
+
+def _tag_facets(mesh, markers: dict[str, callable]) -> "dolfinx.mesh.MeshTags":
+    fdim = mesh.topology.dim - 1
+    mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+    entities, values = [], []
+    for name, where in markers.items():
+        found = dolfinx.mesh.locate_entities_boundary(mesh, fdim, where)
+        entities.append(found)
+        values.append(np.full(found.size, BOUNDARY_IDS[name], dtype=np.int32))
+    entities = np.concatenate(entities).astype(np.int32)
+    values = np.concatenate(values)
+    order = np.argsort(entities)
+    return dolfinx.mesh.meshtags(mesh, fdim, entities[order], values[order])
+
+
+def _tag_cells(mesh) -> "dolfinx.mesh.MeshTags":
+    tdim = mesh.topology.dim
+    n_local = mesh.topology.index_map(tdim).size_local
+    cells = np.arange(n_local, dtype=np.int32)
+    return dolfinx.mesh.meshtags(mesh, tdim, cells, np.ones(n_local, dtype=np.int32))
+
+
+def column_1d(n_cells: int, length: float, comm=MPI.COMM_WORLD) -> Domain:
+    """1-D column 0 <= z <= length; inlet at z = length, outlet at z = 0."""
+    mesh = dolfinx.mesh.create_interval(comm, n_cells, [0.0, length])
+    tol = 1e-12 * length
+    facets = _tag_facets(mesh, {
+        "inlet": lambda x: np.isclose(x[0], length, atol=tol),
+        "outlet": lambda x: np.isclose(x[0], 0.0, atol=tol),
+    })
+    return Domain(mesh, _tag_cells(mesh), facets, {"column": 1},
+                  {k: BOUNDARY_IDS[k] for k in ("inlet", "outlet")}, axisymmetric=False)
+
+
+def strip_rz(n_r: int, n_z: int, radius: float, length: float, *, axisymmetric: bool = True,
+             quadrilateral: bool = True, comm=MPI.COMM_WORLD) -> Domain:
+    """Rectangle 0 <= r <= radius, 0 <= z <= length (x[0] = r, x[1] = z) tagged inlet/outlet/wall/axis."""
+    cell = dolfinx.mesh.CellType.quadrilateral if quadrilateral else dolfinx.mesh.CellType.triangle
+    mesh = dolfinx.mesh.create_rectangle(comm, [np.array([0.0, 0.0]), np.array([radius, length])],
+                                         [n_r, n_z], cell)
+    tz, tr = 1e-12 * length, 1e-12 * radius
+    facets = _tag_facets(mesh, {
+        "inlet": lambda x: np.isclose(x[1], length, atol=tz),
+        "outlet": lambda x: np.isclose(x[1], 0.0, atol=tz),
+        "wall": lambda x: np.isclose(x[0], radius, atol=tr),
+        "axis": lambda x: np.isclose(x[0], 0.0, atol=tr),
+    })
+    return Domain(mesh, _tag_cells(mesh), facets, {"column": 1}, dict(BOUNDARY_IDS), axisymmetric=axisymmetric)
+
+
+def uniform_flux(domain: Domain, q_down: float) -> "dolfinx.fem.Function":
+    """Uniform downward Darcy flux of magnitude q_down [m/s]: H(div) (RT1) in 2-D, DG0 vector in 1-D."""
+    mesh = domain.mesh
+    gdim = mesh.geometry.dim
+    if gdim == 1:
+        space = dolfinx.fem.functionspace(mesh, ("DG", 0, (1,)))
+    else:
+        family = "RTCF" if mesh.topology.cell_type == dolfinx.mesh.CellType.quadrilateral else "RT"
+        space = dolfinx.fem.functionspace(mesh, (family, 1))
+    q = dolfinx.fem.Function(space, name="q_w")
+
+    def field(x):
+        values = np.zeros((gdim, x.shape[1]))
+        values[-1] = -q_down
+        return values
+
+    q.interpolate(field)
+    return q
+
+
+def dg0(domain: Domain, value: float, name: str = "") -> "dolfinx.fem.Function":
+    """A DG0 Function filled with a constant (e.g. porosity, lambda, lengths; value may be inf)."""
+    space = dolfinx.fem.functionspace(domain.mesh, ("DG", 0))
+    f = dolfinx.fem.Function(space, name=name)
+    f.x.array[:] = value
+    return f

@@ -43,6 +43,7 @@ class DarcySolver:
     discretisation: str = "mixed"
     petsc_options: dict = field(default_factory=dict)
     prefix: str = "darcy_"
+    source: object | None = None  # volumetric source f [1/s] in div q = f (verification); None = no source
     solves: int = 0
 
     def __post_init__(self) -> None:
@@ -65,10 +66,10 @@ class DarcySolver:
             facets = d.facet_tags.find(d.boundaries[name])
             dofs = fem.locate_dofs_topological(V, fdim, facets)
             bcs.append(fem.dirichletbc(PETSc.ScalarType(value), dofs, V))
-        zero = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        f = self.source if self.source is not None else fem.Constant(mesh, PETSc.ScalarType(0.0))
         self.head = fem.Function(V, name="head")
         self._a = ufl.inner(self.K * ufl.grad(h), ufl.grad(v)) * r * ufl.dx
-        self._problem = fem.petsc.LinearProblem(self._a, zero * v * r * ufl.dx, bcs=bcs, u=self.head,
+        self._problem = fem.petsc.LinearProblem(self._a, f * v * r * ufl.dx, bcs=bcs, u=self.head,
                                                 petsc_options_prefix=self.prefix + "p1_",
                                                 petsc_options=self.petsc_options)
         W = fem.functionspace(mesh, ("DG", 0, (mesh.geometry.dim,)))
@@ -80,7 +81,8 @@ class DarcySolver:
             ind = fem.Function(V)
             ind.x.array[fem.locate_dofs_topological(V, fdim, d.facet_tags.find(tag))] = 1.0
             self._indicators[name] = ind
-        self._reaction = {n: fem.form(-ufl.inner(self.K * ufl.grad(self.head), ufl.grad(w)) * r * ufl.dx)
+        # a(h, 1_b) - (f, 1_b) = -(outward flow through b): the weak residual on the boundary's nodes
+        self._reaction = {n: fem.form((f * w - ufl.inner(self.K * ufl.grad(self.head), ufl.grad(w))) * r * ufl.dx)
                           for n, w in self._indicators.items()}
 
     def _boundary_flows_p1(self) -> dict[str, float]:
@@ -114,6 +116,8 @@ class DarcySolver:
         a = ufl.inner(Kinv * q, tau) * r * ufl.dx - h * div_r(tau) * ufl.dx - div_r(q) * w * ufl.dx
         L = sum(-PETSc.ScalarType(val) * ufl.dot(tau, n) * r * ds(d.boundaries[name])
                 for name, val in self.heads.items())
+        if self.source is not None:
+            L = L - self.source * w * r * ufl.dx
         fdim = mesh.topology.dim - 1
         Vq, _ = W.sub(0).collapse()
         zero_flux = fem.Function(Vq)

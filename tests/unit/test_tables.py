@@ -24,6 +24,7 @@ def make_table(n=5, seed=0, **over) -> SkeletonTable:
         d_over_df=8.0, porosity_clean=0.2595, kappa0_over_d2=1.2345e-3, kc_T0=2.1, kc_a=7.7, kc_C0=0.03,
         box="3 unit cells per side", n_coarse=108, pressure_gradient=1e4, viscosity=1e-3, seeds=3,
         extras={"porosity": 0.26 - C, "n_trapping_events": np.arange(n, dtype=np.int64)},
+        extra_attrs={"kc_chi2_red": 1.25, "n_failed_points": 2, "note": "quick"},
     )
     kw.update(over)
     return SkeletonTable(**kw)
@@ -45,6 +46,7 @@ def test_round_trip_is_bit_identical(tmp_path):
         for a in ("d_over_df", "porosity_clean", "kappa0_over_d2", "kc_T0", "kc_a", "kc_C0", "box",
                   "n_coarse", "pressure_gradient", "viscosity", "seeds"):
             assert getattr(t, a) == getattr(b, a), a
+        assert b.extra_attrs == t.extra_attrs and type(b.extra_attrs["n_failed_points"]) is int
         assert set(b.extras) == set(t.extras)
         for k in t.extras:
             assert b.extras[k].tobytes() == t.extras[k].tobytes() and b.extras[k].dtype == t.extras[k].dtype

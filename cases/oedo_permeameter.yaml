@@ -1,0 +1,43 @@
+# The oedo-permeameter of the seed paper (Fig. 1; DESIGN 4): a ring of sand-gravel mixture (1:1 by mass) around an
+# impervious bucket, over a 0.200 m gravel bed, under downward seepage at a fixed head drop.
+#
+# Materials. Gravel D50 = 3.309e-3 m is the coarse skeleton everywhere; Fontainebleau sand (D50 = 0.207e-3 m) is
+# the transported fines. In the ring, equal masses of sand and gravel put about as much sand volume as gravel
+# volume: a loose gravel skeleton (porosity Phi0 = 0.65) holding C = 0.35 of sand leaves a mixture porosity of
+# 0.30, the value measured for such mixtures. The bed is a dense gravel packing (Phi0 = 0.38) free of sand.
+#
+# PROVISIONAL laws: explicit Kozeny-Carman / constant laws until the micro tables are wired in (issue 6):
+# kappa0 = d^2 Phi0^3 / (180 (1 - Phi0)^2) (Kozeny-Carman, constant 180) with d = 3.309e-3 m; tortuosity
+# T = a sqrt(C) above C0 with a = 5, C0 = 0.04 (T0 = a sqrt(C0) = 1, continuous); lambda, delta, l_f, l_t of the
+# order the seed's Fig. 3 reports for random packings (lambda ~ 0.6, delta ~ d, no trapping in the bed).
+name: oedo-permeameter
+geometry: {kind: oedo_permeameter, axisymmetric: true, mesh_size: 0.006, ring_refinement: 0.5,
+           tube_diameter: 0.279, bucket_diameter: 0.209, bed_height: 0.200, ring_height: 0.150}
+materials:
+  bed:
+    porosity: 0.38
+    C_free: 0.0
+    C_trapped: 0.0
+    laws:
+      kappa:  {kozeny_carman: {kappa0: 8.69e-9, T0: 1.0, a: 5.0, C0: 0.04}}
+      lambda: {constant: 0.6}
+      delta:  {constant: 3.3e-3}
+      l_f:    {constant: .inf}
+      l_t:    {constant: 1.0e-2}
+  ring:
+    porosity: 0.65
+    C_free: 0.0
+    C_trapped: 0.35
+    laws:
+      kappa:  {kozeny_carman: {kappa0: 1.364e-7, T0: 1.0, a: 5.0, C0: 0.04}}
+      lambda: {constant: 0.6}
+      delta:  {constant: 3.3e-3}
+      l_f:    {constant: 0.5}
+      l_t:    {constant: 1.0e-2}
+boundaries:
+  inlet:  {head: 0.45, C_free: 0.0}
+  outlet: {head: 0.0}
+fluid: {viscosity: 1.0e-3, density: 1000.0, gravity: 9.81}
+effects: [flow]
+numerics: {preset: balanced}
+output: {format: vtx, profiles: [{name: mid_ring, r: 0.122}, {name: axis, r: 0.0}]}

@@ -1,0 +1,47 @@
+"""Field files ParaView opens directly: VTX (.bp, one DG1 space) or XDMF (.xdmf + .h5, cell data)."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from macro.domain import Domain
+from macro.fem_import import dolfinx
+
+fem = dolfinx.fem
+
+
+class FieldWriter:
+    """A time series of named fields in one file; scalars and vectors are interpolated onto one output space."""
+
+    def __init__(self, domain: Domain, folder: Path, fmt: str, sources: dict[str, "fem.Function"]):
+        mesh = domain.mesh
+        self.fmt = fmt
+        self.sources = sources
+        degree = 1 if fmt == "vtx" else 0  # VTX: discontinuous P1 keeps P1 head and RT flux; XDMF: cell data
+        scalar = fem.functionspace(mesh, ("DG", degree))
+        vector = fem.functionspace(mesh, ("DG", degree, (mesh.geometry.dim,)))
+        self.out = {}
+        for name, f in sources.items():
+            space = vector if len(f.ufl_shape) == 1 else scalar
+            self.out[name] = fem.Function(space, name=name)
+        if fmt == "vtx":
+            self.path = folder / "fields.bp"
+            if self.path.exists():
+                shutil.rmtree(self.path)
+            self._writer = dolfinx.io.VTXWriter(mesh.comm, str(self.path), list(self.out.values()), engine="BP4")
+        else:
+            self.path = folder / "fields.xdmf"
+            self._writer = dolfinx.io.XDMFFile(mesh.comm, str(self.path), "w")
+            self._writer.write_mesh(mesh)
+
+    def write(self, t: float) -> None:
+        for name, f in self.sources.items():
+            self.out[name].interpolate(f)
+        if self.fmt == "vtx":
+            self._writer.write(t)
+        else:
+            for f in self.out.values():
+                self._writer.write_function(f, t)
+
+    def close(self) -> None:
+        self._writer.close()

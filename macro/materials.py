@@ -1,0 +1,77 @@
+"""Per-cell material data: region of every cell, clean porosity, initial concentrations and closures."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from macro.config import Case
+from macro.domain import Domain
+from macro.laws import Closure, ClosureCounters, MaterialClosures
+
+
+@dataclass
+class CellMaterials:
+    """Cell-wise arrays (local cells incl. ghosts, in DG0 dof order) and closures per region."""
+
+    region_cells: dict[str, np.ndarray]
+    porosity0: np.ndarray
+    C_free0: np.ndarray
+    C_trapped0: np.ndarray
+    closures: dict[str, MaterialClosures]
+    counters: ClosureCounters
+
+    def evaluate(self, law: str, C: np.ndarray) -> np.ndarray:
+        """Evaluate closure `law` ('kappa', 'lam', 'delta', 'delta_T', 'l_f', 'l_t') cell by cell."""
+        out = np.empty_like(C)
+        for name, cells in self.region_cells.items():
+            closure = getattr(self.closures[name], law)
+            out[cells] = closure(C[cells])
+        return out
+
+    def has(self, law: str) -> bool:
+        return all(getattr(c, law) is not None for c in self.closures.values())
+
+
+def cell_materials(case: Case, domain: Domain, n_cells: int, table_closures=None) -> CellMaterials:
+    """Assign region data to cells. `table_closures(case, material, law_name)` supplies laws from tables."""
+    counters = ClosureCounters()
+    phi0, cf, ct = (np.full(n_cells, np.nan) for _ in range(3))
+    region_cells, closures = {}, {}
+    rng = np.random.default_rng(case.perturbation.seed)
+    for name, mat in case.materials.items():
+        cells = domain.region_cells(name)
+        region_cells[name] = cells
+        phi0[cells] = mat.porosity
+        cf[cells] = mat.C_free
+        ct[cells] = mat.C_trapped
+        if case.perturbation.amplitude > 0:
+            factor = 1.0 + case.perturbation.amplitude * rng.uniform(-1.0, 1.0, size=len(cells))
+            cf[cells] *= factor
+            ct[cells] *= factor
+        closures[name] = _closures(case, mat, counters, table_closures)
+    if np.isnan(phi0).any():
+        raise RuntimeError("mesh has cells outside every named region")
+    return CellMaterials(region_cells, phi0, cf, ct, closures, counters)
+
+
+_CASE_TO_FIELD = {"kappa": "kappa", "lambda": "lam", "delta": "delta", "delta_T": "delta_T", "l_f": "l_f",
+                  "l_t": "l_t"}
+
+
+def _closures(case: Case, mat, counters: ClosureCounters, table_closures) -> MaterialClosures:
+    built = {}
+    for law_name, field in _CASE_TO_FIELD.items():
+        needed = case.law_needed(law_name) or law_name in mat.laws
+        if not needed:
+            continue
+        if law_name in mat.laws:
+            built[field] = Closure(mat.laws[law_name], mat.porosity, case.numerics.porosity_min,
+                                   case.constitutive.outside_table, counters, f"materials.{mat.name}.laws.{law_name}")
+        elif table_closures is not None:
+            closure = table_closures(case, mat, law_name, counters)
+            if closure is not None:
+                built[field] = closure
+    if "kappa" not in built:
+        raise RuntimeError(f"material {mat.name}: no permeability law")
+    return MaterialClosures(mat.name, mat.porosity, **built)

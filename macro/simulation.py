@@ -1,0 +1,224 @@
+"""A run: set-up from a validated case, the steady or transient solve, and the outputs of DESIGN 5.4."""
+from __future__ import annotations
+
+import contextlib
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from macro.atomic import write_json, write_text
+from macro.config import Case, resolved_dict
+from macro.domain import Domain
+from macro.fem_import import MPI, dolfinx
+from macro.fields_io import FieldWriter
+from macro.flow import DarcySolver, FlowSolveError
+from macro.materials import CellMaterials, cell_materials
+from macro.mesh_loader import load_domain
+from macro.plots import cell_samples, section_picture
+from macro.schema import ConfigError
+from macro.state import Fields, make_fields, update_permeability, update_total
+
+fem = dolfinx.fem
+
+
+class NumericalFailure(RuntimeError):
+    """The run cannot go on (solver divergence, repeated step failure); the last good state is saved."""
+
+
+@dataclass
+class Summary:
+    """What summary.json holds (DESIGN 5.4)."""
+
+    status: str = "running"
+    reason: str = ""
+    wall_time_s: float = 0.0
+    stages: dict[str, float] = field(default_factory=dict)
+    flow: dict[str, float] = field(default_factory=dict)
+    materials: dict[str, dict[str, float]] = field(default_factory=dict)
+    mass: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def count(self, key: str, n: int = 1) -> None:
+        self.counts[key] = self.counts.get(key, 0) + n
+
+    @contextlib.contextmanager
+    def stage(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
+
+
+def _table_closures():
+    """The table reader for laws not given explicitly (None until micro tables are wired in)."""
+    try:
+        from macro.table_laws import table_closure
+    except ImportError:
+        return None
+    return table_closure
+
+
+@dataclass
+class Simulation:
+    case: Case
+    domain: Domain
+    mats: CellMaterials
+    fields: Fields
+    summary: Summary
+    quiet: bool = False
+
+    @classmethod
+    def build(cls, case: Case, quiet: bool = False) -> "Simulation":
+        """Mesh, materials and fields. Input problems found here are ConfigErrors (exit 2, nothing written)."""
+        summary = Summary()
+        with summary.stage("mesh"):
+            domain = load_domain(case.geometry)
+        with summary.stage("setup"):
+            n_cells = domain.mesh.topology.index_map(domain.mesh.topology.dim).size_local + \
+                domain.mesh.topology.index_map(domain.mesh.topology.dim).num_ghosts
+            try:
+                mats = cell_materials(case, domain, n_cells, _table_closures())
+            except (ValueError, KeyError) as exc:
+                if isinstance(exc, ConfigError):
+                    raise
+                raise ConfigError(case.file, "constitutive", str(exc)) from None
+            fields = make_fields(case, domain, mats)
+        return cls(case, domain, mats, fields, summary, quiet)
+
+    # ---- helpers ---------------------------------------------------------------------------------------------
+    @property
+    def folder(self) -> Path:
+        return self.case.output.dir
+
+    @property
+    def is_root(self) -> bool:
+        return self.domain.mesh.comm.rank == 0
+
+    def integral(self, values: np.ndarray) -> float:
+        """Integral of a cell-wise field over the domain (2 pi included in axisymmetric runs)."""
+        V0 = self.fields.C.function_space
+        f = fem.Function(V0)
+        f.x.array[:] = values
+        return self.domain.integrate(f * self.domain.radius_weight() * self.domain.dx())
+
+    def fines_volume(self) -> float:
+        return self.integral(self.fields.C.x.array)
+
+    def heads(self) -> dict[str, float]:
+        return {n: b.head for n, b in self.case.boundaries.items() if b.head is not None}
+
+    def flow_summary(self, Q: dict[str, float]) -> dict[str, float]:
+        out = {f"Q_out_{n}": q for n, q in Q.items()}
+        if "inlet" in Q:
+            out["Q_inlet"] = -Q["inlet"]
+        if "outlet" in Q:
+            out["Q_outlet"] = Q["outlet"]
+        inflow = -sum(q for q in Q.values() if q < 0)
+        out["mismatch"] = abs(sum(Q.values())) / inflow if inflow > 0 else 0.0
+        return out
+
+    def material_summary(self) -> dict[str, dict[str, float]]:
+        fl = self.case.fluid
+        out = {}
+        for name, mc in self.mats.closures.items():
+            kappa0 = float(mc.kappa(np.array([0.0]))[0])
+            out[name] = {"kappa0": kappa0, "K0": kappa0 * fl.density * fl.gravity / fl.viscosity,
+                         "porosity0": mc.porosity0}
+        return out
+
+    def output_sources(self, darcy) -> dict[str, "fem.Function"]:
+        f = self.fields
+        src = {"head": darcy.head, "flux": darcy.flux, "kappa": f.kappa, "porosity": f.porosity, "C": f.C}
+        if f.Cf is not None:
+            src["Cf"] = f.Cf
+        if f.Ct is not None:
+            src["Ct"] = f.Ct
+        return src
+
+    def write_summary(self, started: float) -> None:
+        self.summary.wall_time_s = time.perf_counter() - started
+        if self.is_root:
+            write_json(self.folder / "summary.json", self.summary.__dict__)
+
+    def picture(self, darcy, name: str = "flow.png") -> None:
+        head_cells = _cell_values(darcy.head)
+        flux_cells = _cell_values(darcy.flux)
+        values = {"head": head_cells, "flux": flux_cells, "kappa": np.log10(self.fields.kappa.x.array),
+                  "C": self.fields.C.x.array}
+        samples = cell_samples(self.domain, values)
+        if samples is None:
+            return
+        panels = [("head", "head h [m]", "viridis"), ("kappa", "log10 kappa [m^2]", "cividis"),
+                  ("C", "C [-]", "YlOrBr")]
+        section_picture(self.folder / name, samples, panels, "flux", self.domain.axisymmetric,
+                        f"{self.case.name}: head and Darcy flux")
+
+    # ---- runs ------------------------------------------------------------------------------------------------
+    def run(self, started: float) -> int:
+        if self.is_root:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            write_text(self.folder / "case.resolved.yaml",
+                       yaml.safe_dump(resolved_dict(self.case), sort_keys=False, default_flow_style=None))
+        try:
+            if self.case.transient:
+                from macro.transient import run_transient
+
+                run_transient(self)
+            else:
+                self.run_steady()
+            self.summary.status = "ok"
+            code = 0
+        except (NumericalFailure, FlowSolveError) as exc:
+            self.summary.status, self.summary.reason = "failed", str(exc)
+            code = 1
+        except Exception as exc:  # an unexpected error still leaves a summary behind
+            self.summary.status = "failed"
+            self.summary.reason = f"internal error: {exc.__class__.__name__}: {exc}"
+            traceback.print_exc()
+            code = 1
+        self.write_summary(started)
+        if self.is_root:
+            msg = "ok" if code == 0 else f"FAILED ({self.summary.reason})"
+            print(f"macro.run: {self.case.name}: {msg}; results in {self.folder}")
+        return code
+
+    def run_steady(self) -> None:
+        s = self.summary
+        with s.stage("flow"):
+            guard = update_permeability(self.case, self.fields, self.mats)
+            if guard:
+                s.warnings.append(f"porosity guard Phi >= {self.case.numerics.porosity_min} hit in {guard} cells")
+            solver = DarcySolver(self.domain, self.fields.K, self.heads(), self.case.numerics.flow,
+                                 self.case.numerics.flow_petsc)
+            darcy = solver.solve()
+        s.count("flow_solves", solver.solves)
+        s.count("flow_iterations", darcy.iterations)
+        s.flow = self.flow_summary(darcy.Q)
+        s.materials = self.material_summary()
+        m = self.fines_volume()
+        s.mass = {"initial": m, "final": m, "inflow": 0.0, "outflow": 0.0, "balance_error": 0.0}
+        with s.stage("output"):
+            writer = FieldWriter(self.domain, self.folder, self.case.output.format, self.output_sources(darcy))
+            writer.write(0.0)
+            writer.close()
+            if self.case.output.plots:
+                self.picture(darcy)
+
+
+def _cell_values(f: "fem.Function") -> np.ndarray:
+    """Cell averages (DG0 interpolation) of any function, as an array (n_cells,) or (n_cells, dim)."""
+    mesh = f.function_space.mesh
+    shape = f.ufl_shape
+    V0 = fem.functionspace(mesh, ("DG", 0, shape) if shape else ("DG", 0))
+    g = fem.Function(V0)
+    g.interpolate(f)
+    arr = g.x.array
+    return arr.reshape(-1, shape[0]) if shape else arr
+
+

@@ -1,0 +1,96 @@
+"""Sweep config validation (micro/sweep_config.py): every bad input gives one line naming file and key."""
+import pickle
+from pathlib import Path
+
+import pytest
+
+from micro.sweep_config import SweepConfigError, load_sweep_config
+
+ROOT = Path(__file__).resolve().parents[2]
+
+GOOD = """\
+output: out/t.h5
+skeletons: [FCC, RND]
+concentrations: [0.04, 0.0, 0.02]
+seeds: 3
+box: {FCC: 3, RND: 6.5}
+effects: [flow]
+fluid: {viscosity: 1.0e-3}
+skeleton_params: {RND: {max_fire_steps: 5000}}
+"""
+
+
+def write(tmp_path, text, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
+    c = load_sweep_config(write(tmp_path, GOOD))
+    assert c.output == (tmp_path / "out" / "t.h5").resolve()
+    assert c.concentrations == (0.0, 0.02, 0.04) and c.seeds == (0, 1, 2)
+    assert c.box_for("FCC") == 3 and isinstance(c.box_for("FCC"), int) and c.box_for("RND") == 6.5
+    assert c.fluid.viscosity == 1e-3 and c.fluid.density == 1000.0 and c.d_c == 5e-3
+    assert c.params_for("RND") == {"max_fire_steps": 5000} and c.params_for("FCC") == {}
+    assert len(c.points()) == 2 * 3 * 3 and c.text == GOOD
+    with pytest.raises(AttributeError):
+        c.jobs = 4  # frozen
+    assert pickle.loads(pickle.dumps(c)) == c
+    q = c.quick_version()
+    assert q.concentrations == (0.0, 0.02) and q.seeds == (0, 1) and q.box_for("FCC") == 2
+    # the fingerprint follows physics settings, not the list of points nor the output
+    other = load_sweep_config(write(tmp_path, GOOD.replace("seeds: 3", "seeds: 5").replace("out/t", "x"), "o.yaml"))
+    assert other.physics_fingerprint("FCC") == c.physics_fingerprint("FCC")
+    visc = load_sweep_config(write(tmp_path, GOOD.replace("1.0e-3", "2.0e-3"), "v.yaml"))
+    assert visc.physics_fingerprint("FCC") != c.physics_fingerprint("FCC")
+    assert c.physics_fingerprint("FCC") != c.physics_fingerprint("RND")
+
+
+@pytest.mark.parametrize("text, fragment", [
+    (GOOD.replace("seeds: 3", "seed: 3"), "key 'seed': unknown key; did you mean 'seeds'?"),
+    (GOOD.replace("fluid: {viscosity: 1.0e-3}", "fluid: {viscosty: 1.0e-3}"),
+     "key 'fluid.viscosty': unknown key; did you mean 'viscosity'?"),
+    (GOOD.replace("[FCC, RND]", "[FCC, FCC_str]"), "key 'skeletons[1]': unknown skeleton 'FCC_str'; did you mean 'FCC_star'?"),
+    (GOOD.replace("[0.04, 0.0, 0.02]", "[0.04, -0.1]"), "key 'concentrations[1]': must be >= 0.0"),
+    (GOOD.replace("[0.04, 0.0, 0.02]", "[0.04, 0.04]"), "key 'concentrations': duplicate"),
+    (GOOD.replace("[0.04, 0.0, 0.02]", "0.04"), "key 'concentrations': must be a non-empty list"),
+    (GOOD.replace("seeds: 3", "seeds: 0"), "key 'seeds': must be >= 1"),
+    (GOOD.replace("seeds: 3", "seeds: 2.5"), "key 'seeds': must be an integer"),
+    (GOOD.replace("{FCC: 3, RND: 6.5}", "{FCC: 2.5, RND: 6.5}"), "key 'box.FCC': must be an integer"),
+    (GOOD.replace("{FCC: 3, RND: 6.5}", "{FCC: 3}"), "key 'box.RND': missing"),
+    (GOOD.replace("effects: [flow]", "effects: [flow, trapping]"), "key 'effects': 'trapping' needs 'transport'"),
+    (GOOD.replace("effects: [flow]", "effects: [transport]"), "key 'effects': must include 'flow'"),
+    (GOOD.replace("effects: [flow]", "effects: [flow, dispersion]"), "key 'effects[1]': unknown effect"),
+    (GOOD.replace("viscosity: 1.0e-3", "viscosity: -1"), "key 'fluid.viscosity': must be > 0.0"),
+    (GOOD.replace("viscosity: 1.0e-3", "viscosity: .inf"), "key 'fluid.viscosity': must be finite"),
+    (GOOD.replace("viscosity: 1.0e-3", "viscosity: true"), "key 'fluid.viscosity': must be a number"),
+    (GOOD.replace("output: out/t.h5", "output: out/t.csv"), "key 'output': must be a path ending in .h5"),
+    (GOOD.replace("output: out/t.h5\n", ""), "key 'output': missing (required)"),
+    (GOOD.replace("max_fire_steps", "fire_steps"), "key 'skeleton_params.RND.fire_steps': unknown key; did you mean 'max_fire_steps'?"),
+    (GOOD.replace("{RND: {max_fire_steps: 5000}}", "{FCC: {a: 1}}"), "key 'skeleton_params.FCC': this skeleton takes no"),
+    (GOOD + "jobs: 0\n", "key 'jobs': must be >= 1"),
+    (GOOD + "run: {dt_safety: 1.5}\n", "key 'run.dt_safety': must be <= 1.0"),
+    ("output: [unclosed\n", "invalid YAML at line"),
+    ("- a\n- b\n", "the file must contain a mapping"),
+])
+def test_bad_configs_give_one_line(tmp_path, text, fragment):
+    p = write(tmp_path, text)
+    with pytest.raises(SweepConfigError) as e:
+        load_sweep_config(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: ") and fragment in msg and "\n" not in msg, msg
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(SweepConfigError, match="cannot read the sweep config"):
+        load_sweep_config(tmp_path / "none.yaml")
+
+
+@pytest.mark.parametrize("name", ["default_sweep.yaml", "quick_sweep.yaml", "flow_sweep.yaml"])
+def test_committed_configs_are_valid(name):
+    c = load_sweep_config(ROOT / "tables" / name)
+    assert c.output.parent == (ROOT / "tables").resolve()
+    if name != "quick_sweep.yaml":  # issue 6: >= 6 concentrations, >= 3 seeds, the four skeletons
+        assert len(c.concentrations) >= 6 and len(c.seeds) >= 3 and c.concentrations[0] == 0.0
+        assert set(c.skeletons) == {"FCC", "FCC_star", "SC_star", "RND"}

@@ -5,6 +5,8 @@ boundaries are tagged `inlet` (top, z = L), `outlet` (z = 0) and, in 2-D, `wall`
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from macro.domain import Domain
@@ -88,3 +90,29 @@ def dg0(domain: Domain, value: float, name: str = "") -> "dolfinx.fem.Function":
     f = dolfinx.fem.Function(space, name=name)
     f.x.array[:] = value
     return f
+
+
+def column_transport(n_cells: int, length: float, v_p: float, D: float, scheme: str, *,
+                     time_scheme: str | None = None, k_f: float | None = None, k_t: float | None = None,
+                     porosity: float = 0.4, lam: float = 1.0, inlet=1.0):
+    """A 1-D column FinesTransport with particle velocity v_p, dispersion D and exchange rates k_f, k_t
+    (k_f None: no trapping; D = 0: no dispersion), inlet concentration `inlet` at z = length."""
+    from macro.transport import FinesTransport
+
+    domain = column_1d(n_cells, length)
+    v_w = v_p / lam
+    trapping = k_f is not None
+    tr = FinesTransport(domain, scheme, trapping=trapping, dispersion=D > 0, time_scheme=time_scheme)
+    lengths = {}
+    if trapping:
+        lengths = {"l_f": math.inf if k_f == 0 else v_p / k_f, "l_t": math.inf if k_t == 0 else v_p / k_t}
+    tr.set_coefficients(uniform_flux(domain, porosity * v_w), porosity, lam,
+                        delta_L=D / v_w if D > 0 else None, **lengths)
+    tr.set_inlet({"inlet": inlet})
+    return domain, tr
+
+
+def depth_of_dofs(tr, length: float) -> np.ndarray:
+    """Distance from the inlet (top, z = length) of each dof of a column transport (owned + ghost dofs)."""
+    coords = tr.V.tabulate_dof_coordinates()
+    return length - coords[:, tr.domain.mesh.geometry.dim - 1]

@@ -14,8 +14,9 @@ from macro.transport_setup import column_transport
 CF0, CT0 = 1.0, 0.0
 
 
-def run(scheme, time_scheme, kf, kt, t_end, n_steps):
-    inlet = lambda t: float(analytic.exchange_0d(CF0, CT0, kf, kt, t)[0])  # noqa: E731
+def run(scheme, time_scheme, kf, kt, t_end, n_steps, inlet=None):
+    if inlet is None:
+        inlet = lambda t: float(analytic.exchange_0d(CF0, CT0, kf, kt, t)[0])  # noqa: E731
     _, tr = column_transport(10, 1.0, 1.0, 0.01, scheme, time_scheme=time_scheme, k_f=kf, k_t=kt, inlet=inlet)
     tr.set_state(cf=CF0, ct=CT0)
     m0 = sum(tr.mass())
@@ -46,7 +47,11 @@ def test_dt_below_tau_converges_at_scheme_order(scheme, time_scheme, order):
                                                  ("p1_galerkin", "backward_euler")])
 def test_dt_far_above_tau_lands_on_equilibrium(scheme, time_scheme):
     kf, kt = 2.0e6, 1.0e6  # tau = 3.3e-7 s, dt = 0.1 s: tau/dt = 3e-6
-    err, info = run(scheme, time_scheme, kf, kt, 0.2, 2)
+    # The exact inlet Cf(t) falls to its equilibrium within a few tau; sampling it at the explicit stage
+    # (t = 0) would inject a spurious O(1) inflow, so the inlet is fed the equilibrium value, which differs
+    # from the exact one only during ~tau: an inflow error of ~ v tau / h ~ 3e-6 of a cell's content.
+    equilibrium_cf = (CF0 + CT0) * kt / (kf + kt)
+    err, info = run(scheme, time_scheme, kf, kt, 0.2, 2, inlet=equilibrium_cf)
     # an L-stable step leaves O(tau/dt) of the initial O(1) departure from equilibrium
     assert err < 1e-5
     assert info.cf_min >= 0.0 and info.ct_min >= 0.0

@@ -333,12 +333,15 @@ class FinesTransport:
                 self._inlet_unit_forms[name] = fem.form(self._q_in * self._beta * w * self._r * ds)
 
     def set_sources(self, free=None, trapped=None) -> None:
-        """Volumetric sources f_f, f_t [1/s] as UFL expressions (may use self.time); for manufactured tests."""
+        """Volumetric sources f_f, f_t [1/s] as UFL expressions (may use self.time); for manufactured tests.
+        f_f is integrated against the test functions, f_t evaluated at the dofs (vertices / cell centres)."""
         w = ufl.TestFunction(self.V)
         if trapped is not None and not self.trapping:
             raise TransportSettingsError("a trapped source needs trapping on")
+        # f_t enters the local Ct equations: evaluated at the dofs (vertices / cell centres)
+        self._g = None if trapped is None else fem.Function(self.V, name="f_t")
         self._sources = (None if free is None else fem.form(free * w * self._r * ufl.dx),
-                         None if trapped is None else fem.form(trapped * w * self._r * ufl.dx))
+                         None if trapped is None else fem.Expression(trapped, self.V.element.interpolation_points))
 
     def set_state(self, cf=None, ct=None) -> None:
         """Set Cf / Ct from numbers, callables x -> values, Expressions or Functions."""
@@ -418,7 +421,10 @@ class FinesTransport:
             return None, None
         self.time.value = t
         f = None if free is None else self._assemble_vec(free).array.copy()
-        g = None if trapped is None else self._assemble_vec(trapped).array / self._m.array
+        g = None
+        if trapped is not None:
+            self._g.interpolate(trapped)
+            g = self._g.x.petsc_vec.array.copy()
         return f, g
 
     def _rates(self, c: PETSc.Vec, ct: np.ndarray | None, t: float, work: PETSc.Vec):

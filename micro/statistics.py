@@ -302,17 +302,26 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, speed_thres
 
 
 def _mean_se(vals: Sequence[float], ses: Sequence[float]) -> tuple[float, float]:
-    """Mean over seeds; se = std(ddof=1)/sqrt(n) for n >= 2, the run's own se for n = 1."""
+    """Mean over seeds and its standard error.
+
+    se = max(across-seed std(ddof=1)/sqrt(n), sqrt(sum se_i^2)/n): the across-seed spread contains
+    every source of variation (e.g. different skeletons) but with 2-3 seeds it is itself very
+    uncertain (Student t with n-1 dof); the within-run errors have many more degrees of freedom.
+    The larger of the two is reported.  With one run: the run's own se.
+    """
     v = np.asarray(vals, dtype=float)
+    s = np.asarray(ses, dtype=float)
     if v.size == 1:
-        return float(v[0]), float(ses[0])
-    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size))
+        return float(v[0]), float(s[0])
+    across = float(v.std(ddof=1) / np.sqrt(v.size))
+    within = float(np.sqrt(np.sum(s * s)) / v.size)
+    return float(v.mean()), float(np.fmax(across, within))
 
 
 def combine_seeds(runs: Sequence[TrajectoryStats]) -> TrajectoryStats:
     """Combine independent runs (seeds).
 
-    v_p, D, lambda, delta: mean over runs with the across-run standard error (n >= 2).  Trapping:
+    v_p, D, lambda, delta: mean over runs, standard error as in `_mean_se`.  Trapping:
     events and exposures are pooled (one censored-exponential MLE over all runs), l = tau |mean v_p|.
     """
     if not runs:

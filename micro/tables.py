@@ -114,6 +114,8 @@ class SkeletonTable:
     #: further 1-D datasets, same length as C (name -> values); all with units "1" unless in extras_units
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     extras_units: dict[str, str] = field(default_factory=dict)
+    #: further group attributes (int, float or str), e.g. kc_chi2_red
+    extra_attrs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for ds, fname in _dataset_to_field().items():
@@ -147,6 +149,7 @@ class SkeletonTable:
             out[fname] = w
         out["extras"] = dict(self.extras)
         out["extras_units"] = dict(self.extras_units)
+        out["extra_attrs"] = dict(self.extra_attrs)
         return SkeletonTable(**out)
 
 
@@ -202,6 +205,11 @@ def write_tables(path: str | os.PathLike, tables: Mapping[str, SkeletonTable], s
                         g.attrs[a] = np.int64(v)
                     else:
                         g.attrs[a] = np.float64(v)
+                for a, v in sorted(t.extra_attrs.items()):
+                    if a in REQUIRED_GROUP_ATTRS:
+                        raise TableError(f"{path}: skeleton '{name}': extra attribute '{a}' shadows a required one")
+                    g.attrs[a] = v if isinstance(v, str) else (np.int64(v) if isinstance(v, (int, np.integer))
+                                                                else np.float64(v))
                 for ds in REQUIRED_DATASETS:
                     d = g.create_dataset(ds, data=t.column(ds))
                     d.attrs["units"] = "1"
@@ -259,6 +267,12 @@ def read_table_file(path: str | os.PathLike) -> tuple[TableFile, dict[str, Skele
                     raise TableError(f"{path}: skeleton '{name}': missing attribute '{a}'")
                 v = g.attrs[a]
                 kw[a] = _as_str(v) if a == "box" else (int(v) if a in ("n_coarse", "seeds") else float(v))
+            extra_attrs = {}
+            for a in g.attrs:
+                if a not in REQUIRED_GROUP_ATTRS:
+                    v = g.attrs[a]
+                    extra_attrs[a] = (int(v) if isinstance(v, np.integer) else
+                                      float(v) if isinstance(v, np.floating) else _as_str(v))
             extras, extras_units = {}, {}
             for ds in g:
                 d = g[ds]
@@ -278,7 +292,7 @@ def read_table_file(path: str | os.PathLike) -> tuple[TableFile, dict[str, Skele
             for ds in REQUIRED_DATASETS:
                 if m[ds] not in kw:
                     raise TableError(f"{path}: skeleton '{name}': missing dataset '{ds}'")
-            t = SkeletonTable(**kw, extras=extras, extras_units=extras_units)
+            t = SkeletonTable(**kw, extras=extras, extras_units=extras_units, extra_attrs=extra_attrs)
             _check_table(name, t, str(path))
             out[name] = t
         if not out:

@@ -16,6 +16,7 @@ seeds: 3
 box: {FCC: 3, RND: 6.5}
 effects: [flow]
 fluid: {viscosity: 1.0e-3}
+forcing: {pressure_gradient: 1e4}
 skeleton_params: {RND: {max_fire_steps: 5000}}
 """
 
@@ -31,6 +32,7 @@ def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
     assert c.output == (tmp_path / "out" / "t.h5").resolve()
     assert c.concentrations == (0.0, 0.02, 0.04) and c.seeds == (0, 1, 2)
     assert c.box_for("FCC") == 3 and isinstance(c.box_for("FCC"), int) and c.box_for("RND") == 6.5
+    assert c.forcing.pressure_gradient == 1e4  # YAML 1.1 would read 1e4 as a string
     assert c.fluid.viscosity == 1e-3 and c.fluid.density == 1000.0 and c.d_c == 5e-3
     assert c.params_for("RND") == {"max_fire_steps": 5000} and c.params_for("FCC") == {}
     assert len(c.points()) == 2 * 3 * 3 and c.text == GOOD

@@ -1,0 +1,481 @@
+"""``python -m micro.sweep SWEEP.yaml [--quick] [--resume] [--jobs N] [--executor process|mpi]``
+
+Runs every point (skeleton, C, seed) of a sweep config (micro/sweep_config.py, DESIGN 5.2), stores
+each result as a JSON file in ``<output stem>.points/`` beside the table (written atomically by the
+worker itself, so an interrupted sweep loses nothing already computed), aggregates over seeds, fits
+Kozeny-Carman per skeleton, writes the table (DESIGN 5.1, micro/tables.py) atomically, then the
+plots ``<stem>_kappa.png`` (seed Fig. 3a) and, with transport, ``<stem>_transport.png`` (Fig. 3b-e).
+
+Point functions (``fn(skeleton, C, seed, config) -> dict``, imported lazily):
+  * effects [flow]: ``micro.flow_point.kappa_point(skeleton, C, seed, *, d_c, d_over_df, box,
+    viscosity, pressure_gradient, skeleton_params)``.
+  * with transport: ``micro.transport_point.transport_point(skeleton, C, seed, config)``; at C = 0
+    (no fines) the flow point is used and the transport columns are nan.
+Each result dict must hold ``kappa_over_d2``, ``n_fines``, ``n_coarse`` and ``porosity_clean``
+(or ``porosity``, the fluid fraction with fines); optional ``box`` (description), ``timings``.
+A transport result must also hold ``stats`` (micro.statistics.TrajectoryStats or its ``to_dict()``,
+SI units), and may hold ``duration_over_transit`` and ``n_retriangulations``.
+
+Aggregation policy:
+  * kappa, porosity: mean over the seeds that succeeded; standard error std/sqrt(n) (ddof 1) for
+    n >= 2, nan for one seed (a lattice without fines is deterministic: se 0).
+  * lambda, delta: mean over seeds; se = max(across-seed se, within-run bootstrap se combined),
+    see micro.statistics.combine_seeds (3 seeds alone give a very uncertain spread).
+  * trapping: events and exposures pooled over seeds (censored exponential MLE), l = tau |v_p|;
+    no event -> inf (se nan), no trapped time -> nan (micro.statistics).
+  * a (skeleton, C) without any successful seed is left out of the table (reported).
+Failed points are written as ``*.failed.json`` with the reason, retried by --resume, and make the
+exit code 1 (the table is still written from the points that succeeded).  --resume also recomputes
+points whose physics settings changed (fingerprint of the config).
+
+Executors: ``--jobs 1`` runs in-process; ``--jobs N`` uses a ProcessPoolExecutor on one machine;
+``--executor mpi`` uses mpi4py.futures across machines, started as
+``mpiexec -n 1 python -m micro.sweep SWEEP.yaml --executor mpi --jobs N`` (workers spawned) or
+``mpiexec -n N+1 python -m mpi4py.futures -m micro.sweep SWEEP.yaml --executor mpi`` (workers are
+the other ranks).  The points folder must be on a shared file system.
+
+Exit codes: 0 ok, 1 some points failed, 2 invalid config or command line (one line, no traceback),
+130 interrupted.  ``--quick`` uses the config's ``quick`` section and writes ``<stem>_quick.h5``.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from micro.statistics import TrajectoryStats, combine_seeds
+from micro.sweep_config import LATTICES, SweepConfig, SweepConfigError, load_sweep_config
+from micro.tables import SkeletonTable, fit_kozeny_carman, write_tables
+
+PointFunction = Callable[[str, float, int, SweepConfig], dict]
+
+
+# ----------------------------------------------------------------------------------------------
+# point functions
+# ----------------------------------------------------------------------------------------------
+def flow_point(skeleton: str, C: float, seed: int, cfg: SweepConfig) -> dict:
+    """kappa(C) with fixed fines (helper module micro.flow_point, imported lazily)."""
+    from micro.flow_point import kappa_point
+
+    return kappa_point(skeleton, C, seed, d_c=cfg.d_c, d_over_df=cfg.fines.d_over_df,
+                       box=cfg.box_for(skeleton), viscosity=cfg.fluid.viscosity,
+                       pressure_gradient=cfg.forcing.pressure_gradient,
+                       skeleton_params=cfg.params_for(skeleton))
+
+
+def coupled_point(skeleton: str, C: float, seed: int, cfg: SweepConfig) -> dict:
+    """Transport statistics (micro.transport_point, imported lazily); flow only at C = 0."""
+    if C == 0.0:
+        return flow_point(skeleton, C, seed, cfg)
+    from micro.transport_point import transport_point
+
+    return transport_point(skeleton, C, seed, cfg)
+
+
+def default_point_function(cfg: SweepConfig) -> PointFunction:
+    return coupled_point if cfg.transport else flow_point
+
+
+def _resolve(spec: str) -> PointFunction:
+    mod, _, attr = spec.partition(":")
+    if not attr:
+        raise ValueError(f"--point-function must be 'module:function', got {spec!r}")
+    return getattr(importlib.import_module(mod), attr)
+
+
+# ----------------------------------------------------------------------------------------------
+# point records
+# ----------------------------------------------------------------------------------------------
+def points_dir(output: Path) -> Path:
+    return output.with_name(output.stem + ".points")
+
+
+def point_name(skeleton: str, C: float, seed: int) -> str:
+    return f"{skeleton}__C{C!r}__seed{seed}"
+
+
+def _jsonable(x):
+    if isinstance(x, TrajectoryStats):
+        return x.to_dict()
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    if isinstance(x, (str, int, bool)) or x is None:
+        return x
+    return str(x)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1, allow_nan=True)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+_REQUIRED = ("kappa_over_d2", "n_fines", "n_coarse")
+
+
+def _check_result(res, transport: bool, C: float) -> str | None:
+    if not isinstance(res, dict):
+        return f"point function returned {type(res).__name__}, expected dict"
+    for k in _REQUIRED:
+        if k not in res:
+            return f"point function result has no '{k}'"
+    if "porosity_clean" not in res and "porosity" not in res:
+        return "point function result has neither 'porosity_clean' nor 'porosity'"
+    if transport and C > 0 and "stats" not in res:
+        return "transport point result has no 'stats'"
+    return None
+
+
+@dataclass(frozen=True)
+class _Task:
+    cfg: SweepConfig
+    skeleton: str
+    C: float
+    seed: int
+    folder: str
+    point_fn: PointFunction
+
+
+def _execute(task: _Task) -> dict:
+    """Run one point in a worker and store its record (ok or failed) atomically."""
+    folder = Path(task.folder)
+    name = point_name(task.skeleton, task.C, task.seed)
+    rec = dict(skeleton=task.skeleton, C=task.C, seed=task.seed,
+               fingerprint=task.cfg.physics_fingerprint(task.skeleton), effects=list(task.cfg.effects))
+    t0 = time.perf_counter()
+    try:
+        res = task.point_fn(task.skeleton, task.C, task.seed, task.cfg)
+        problem = _check_result(res, task.cfg.transport, task.C)
+        if problem:
+            raise ValueError(problem)
+        rec.update(status="ok", result=_jsonable(res))
+    except Exception as e:  # noqa: BLE001 - a failed point is recorded, the sweep goes on
+        msg = str(e).strip().splitlines()
+        rec.update(status="failed", reason=f"{type(e).__name__}: {msg[0] if msg else ''}")
+    rec["wall_time_s"] = time.perf_counter() - t0
+    ok_path, bad_path = folder / f"{name}.json", folder / f"{name}.failed.json"
+    if rec["status"] == "ok":
+        _write_json(ok_path, rec)
+        if bad_path.exists():
+            bad_path.unlink()
+    else:
+        _write_json(bad_path, rec)
+    return rec
+
+
+def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
+    p = folder / f"{point_name(skeleton, C, seed)}.json"
+    if not p.is_file():
+        return None
+    try:
+        rec = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    if rec.get("status") != "ok" or rec.get("fingerprint") != cfg.physics_fingerprint(skeleton):
+        return None
+    return rec
+
+
+# ----------------------------------------------------------------------------------------------
+# aggregation
+# ----------------------------------------------------------------------------------------------
+def _mean_se(x) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return np.nan, np.nan
+    if x.size == 1:
+        return float(x[0]), np.nan
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size))
+
+
+def _box_description(cfg: SweepConfig, skeleton: str) -> str:
+    b = cfg.box_for(skeleton)
+    if skeleton in LATTICES:
+        return f"{b} x {b} x {b} unit cells of {skeleton}"
+    return f"cube of edge {b:g} d_c"
+
+
+def _box_text(cfg: SweepConfig, skeleton: str, box) -> str:
+    """A point's own box description if it is text, else the config's plus the edges if given."""
+    if isinstance(box, str):
+        return box
+    text = _box_description(cfg, skeleton)
+    if isinstance(box, (list, tuple)) and len(box) == 3:
+        text += " (edges " + " x ".join(f"{float(b):.6g}" for b in box) + " m)"
+    return text
+
+
+def aggregate(cfg: SweepConfig, records: list[dict]) -> tuple[dict[str, SkeletonTable], list[str]]:
+    """Tables per skeleton from ok records; returns (tables, warnings)."""
+    warnings: list[str] = []
+    tables: dict[str, SkeletonTable] = {}
+    d = cfg.d_c
+    for sk in cfg.skeletons:
+        recs = [r for r in records if r["skeleton"] == sk and r["status"] == "ok"]
+        rows = []
+        for C in cfg.concentrations:
+            rs = sorted((r for r in recs if r["C"] == C), key=lambda r: r["seed"])
+            if not rs:
+                warnings.append(f"{sk} C={C:g}: no successful seed, left out of the table")
+                continue
+            res = [r["result"] for r in rs]
+            k, k_se = _mean_se([x["kappa_over_d2"] for x in res])
+            row = dict(C=C, kappa_over_d2=k, kappa_over_d2_se=k_se,
+                       n_fines=float(np.mean([x["n_fines"] for x in res])), n_seeds_ok=float(len(rs)),
+                       porosity=float(np.mean([x["porosity"] if "porosity" in x else x["porosity_clean"] - C
+                                               for x in res])),
+                       porosity_clean=[x["porosity_clean"] if "porosity_clean" in x else x["porosity"] + C
+                                       for x in res],
+                       n_coarse=[x["n_coarse"] for x in res], box=_box_text(cfg, sk, res[0].get("box")),
+                       duration_over_transit=0.0)
+            for name in ("lam", "delta_over_d", "l_f_over_d", "l_t_over_d"):
+                row[name] = row[name + "_se"] = np.nan
+            stats = [TrajectoryStats.from_dict(x["stats"]) for x in res if "stats" in x]
+            if stats:
+                s = combine_seeds(stats)
+                row.update(lam=s.lam, lam_se=s.lam_se, delta_over_d=s.delta / d, delta_over_d_se=s.delta_se / d,
+                           l_f_over_d=s.l_f / d, l_f_over_d_se=s.l_f_se / d,
+                           l_t_over_d=s.l_t / d, l_t_over_d_se=s.l_t_se / d,
+                           n_trapping_events=float(s.n_trap_events), ks_free_p=s.ks_free_p,
+                           ks_trapped_p=s.ks_trapped_p,
+                           duration_over_transit=float(np.mean([x.get("duration_over_transit", np.nan)
+                                                                for x in res])),
+                           n_retriangulations=float(np.sum([x.get("n_retriangulations", 0) for x in res])))
+            rows.append(row)
+        if not rows:
+            warnings.append(f"{sk}: no successful point, skeleton left out of the table")
+            continue
+        col = lambda name: np.array([r.get(name, np.nan) for r in rows], dtype=float)  # noqa: E731
+        phi0 = float(np.mean([p for r in rows for p in r["porosity_clean"]]))
+        C = col("C")
+        kappa, kappa_se = col("kappa_over_d2"), col("kappa_over_d2_se")
+        extra_attrs = {}
+        try:
+            fit = fit_kozeny_carman(C, kappa, kappa_se, phi0)
+            T0, a, C0, kappa0 = fit.T0, fit.a, fit.C0, fit.kappa0
+            extra_attrs["kc_chi2_red"] = fit.chi2_red
+        except ValueError as e:
+            warnings.append(f"{sk}: Kozeny-Carman fit not possible ({e}); kc_* set to nan")
+            T0 = a = C0 = np.nan
+            kappa0 = float(kappa[0]) if C[0] == 0 else np.nan
+        if C[0] == 0.0:
+            extra_attrs["kappa0_over_d2_measured"] = float(kappa[0])
+        extra_attrs["kc_convention"] = ("continuous T: a = T0/sqrt(C0); T0 = Carman tortuosity factor, "
+                                        "kappa0 = Phi0^3 d^2 / (90 T0 (1-Phi0)^2)")
+        extras = {"porosity": col("porosity"), "n_seeds_ok": col("n_seeds_ok")}
+        if cfg.transport:
+            for name in ("n_trapping_events", "n_retriangulations", "ks_free_p", "ks_trapped_p"):
+                extras[name] = col(name)
+        n_coarse = int(round(float(np.mean([n for r in rows for n in r["n_coarse"]]))))
+        tables[sk] = SkeletonTable(
+            C=C, kappa_over_d2=kappa, kappa_over_d2_se=kappa_se, lam=col("lam"), lam_se=col("lam_se"),
+            delta_over_d=col("delta_over_d"), delta_over_d_se=col("delta_over_d_se"),
+            l_f_over_d=col("l_f_over_d"), l_f_over_d_se=col("l_f_over_d_se"),
+            l_t_over_d=col("l_t_over_d"), l_t_over_d_se=col("l_t_over_d_se"), n_fines=col("n_fines"),
+            duration_over_transit=col("duration_over_transit"), d_over_df=cfg.fines.d_over_df,
+            porosity_clean=phi0, kappa0_over_d2=kappa0, kc_T0=T0, kc_a=a, kc_C0=C0,
+            box=rows[0]["box"], n_coarse=n_coarse,
+            pressure_gradient=cfg.forcing.pressure_gradient, viscosity=cfg.fluid.viscosity,
+            seeds=len(cfg.seeds), extras=extras, extra_attrs=extra_attrs)
+    return tables, warnings
+
+
+# ----------------------------------------------------------------------------------------------
+# the sweep
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class SweepResult:
+    table: Path | None
+    plots: list = field(default_factory=list)
+    computed: int = 0
+    resumed: int = 0
+    failures: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def git_commit(where: Path) -> str:
+    """HEAD commit of the repository holding `where` (+ '-dirty' if tracked files changed)."""
+    try:
+        head = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return head + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _generator() -> str:
+    try:
+        from importlib.metadata import version
+        return f"micro.sweep (finesflow {version('finesflow')})"
+    except Exception:  # noqa: BLE001
+        return "micro.sweep"
+
+
+def _make_executor(kind: str, jobs: int):
+    if kind == "mpi":
+        from mpi4py.futures import MPIPoolExecutor
+        return MPIPoolExecutor(max_workers=jobs if jobs > 1 else None)
+    # forkserver: no fork of a multi-threaded parent (the pool's own threads); the default from 3.14
+    import multiprocessing as mp
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver"))
+
+
+def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None, executor: str = "process",
+              point_fn: PointFunction | None = None, plots: bool = True, options_note: str = "",
+              progress: bool | None = None) -> SweepResult:
+    """Run (or resume) the sweep, write the table and the plots; see the module docstring."""
+    t_start = time.perf_counter()
+    jobs = cfg.jobs if jobs is None else jobs
+    fn = point_fn or default_point_function(cfg)
+    folder = points_dir(cfg.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = SweepResult(table=None)
+    records, todo = [], []
+    for sk, C, seed in cfg.points():
+        rec = _load_done(folder, cfg, sk, C, seed) if resume else None
+        if rec is not None:
+            records.append(rec)
+            out.resumed += 1
+        else:
+            todo.append(_Task(cfg, sk, C, seed, str(folder), fn))
+    if progress is None:
+        progress = sys.stderr.isatty()
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), desc="micro.sweep", unit="point", disable=not progress, smoothing=0.1)
+    try:
+        if jobs <= 1 and executor != "mpi":
+            for t in todo:
+                records.append(_execute(t))
+                bar.update()
+        elif todo:
+            ex = _make_executor(executor, jobs)
+            try:
+                pending = {ex.submit(_execute, t) for t in todo}
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        records.append(f.result())
+                        bar.update()
+            finally:
+                ex.shutdown(wait=True, cancel_futures=True)
+    finally:
+        bar.close()
+    out.computed = len(todo)
+    out.failures = [f"{r['skeleton']} C={r['C']:g} seed={r['seed']}: {r['reason']}"
+                    for r in records if r["status"] != "ok"]
+    tables, out.warnings = aggregate(cfg, records)
+    if tables:
+        text = cfg.text + (f"\n# micro.sweep options: {options_note}\n" if options_note else "")
+        out.table = write_tables(cfg.output, tables, text, generator=_generator(),
+                                 git_commit=git_commit(cfg.source.parent))
+        if plots:
+            from micro.sweep_plots import plot_tables
+            try:
+                out.plots = plot_tables(tables, cfg.output)
+            except Exception as e:  # noqa: BLE001 - the table is written; a plot problem is reported
+                out.warnings.append(f"plots not written: {type(e).__name__}: {e}")
+    out.wall_time_s = time.perf_counter() - t_start
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+# ----------------------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m micro.sweep", description="Micro sweep -> constitutive table (DESIGN 5.2).")
+    p.add_argument("config", help="sweep YAML file")
+    p.add_argument("--quick", action="store_true", help="tiny sweep from the config's `quick` section")
+    p.add_argument("--resume", action="store_true", help="skip points already computed")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: config `jobs`)")
+    p.add_argument("--executor", choices=("process", "mpi"), default="process",
+                   help="process pool on this machine, or mpi4py.futures (under mpiexec)")
+    p.add_argument("--output", default=None, help="table path (overrides the config `output`)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--point-function", default=None, metavar="MODULE:FUNC",
+                   help="replace the point function fn(skeleton, C, seed, config) (tests, extensions)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    prog = "micro.sweep"
+    try:
+        cfg = load_sweep_config(args.config)
+    except SweepConfigError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
+    if args.jobs is not None and args.jobs < 1:
+        print(f"{prog}: error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    notes = []
+    if args.quick:
+        cfg = cfg.quick_version()
+        cfg = replace(cfg, output=cfg.output.with_name(cfg.output.stem + "_quick.h5"))
+        notes.append("--quick")
+    if args.output:
+        if not args.output.endswith(".h5"):
+            print(f"{prog}: error: --output must end in .h5, got {args.output!r}", file=sys.stderr)
+            return 2
+        cfg = replace(cfg, output=Path(args.output).resolve())
+    fn = None
+    if args.point_function:
+        try:
+            fn = _resolve(args.point_function)
+        except (ImportError, AttributeError, ValueError) as e:
+            print(f"{prog}: error: --point-function: {e}", file=sys.stderr)
+            return 2
+        notes.append(f"--point-function {args.point_function}")
+    try:
+        res = run_sweep(cfg, resume=args.resume, jobs=args.jobs, executor=args.executor, point_fn=fn,
+                        plots=not args.no_plots, options_note=" ".join(notes))
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; finished points are kept, rerun with --resume", file=sys.stderr)
+        return 130
+    for w in res.warnings:
+        print(f"{prog}: warning: {w}", file=sys.stderr)
+    for f in res.failures:
+        print(f"{prog}: failed: {f}", file=sys.stderr)
+    n = res.computed + res.resumed
+    dest = f"-> {res.table}" if res.table else "-> no table (no successful point)"
+    print(f"{prog}: {n} points ({res.computed} computed, {res.resumed} resumed, {len(res.failures)} failed) "
+          f"in {res.wall_time_s:.1f} s {dest}" + (f" + {len(res.plots)} plots" if res.plots else ""))
+    return 1 if (res.failures or res.table is None) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

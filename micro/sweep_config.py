@@ -1,0 +1,355 @@
+"""Sweep configuration (DESIGN 5.2): load, validate, freeze.
+
+Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
+
+    output: tables/NAME.h5              # table path, relative to this file            (required)
+    skeletons: [FCC, FCC_star, SC_star, RND]   # subset of FCC SC FCC_star SC_star RND (required)
+    concentrations: [0.0, 0.02, ...]    # C = fine volume / box volume, 0 <= C < 0.5   (required)
+    seeds: 3                            # number of seeds (0..n-1) or a list of ints  (required)
+    box: 3                              # unit cells per side (lattices, integer) or box edge in d_c
+                                        # (RND); a number for all or a mapping per skeleton (required)
+    effects: [flow]                     # subset of flow transport trapping gravity; flow is needed,
+                                        # trapping and gravity need transport                [flow]
+    d_c: 5.0e-3                         # coarse diameter [m]
+    fluid: {viscosity: 1.0e-3, density: 1000.0}
+    forcing: {pressure_gradient: 1.0e4} # magnitude of the macroscopic gradient [Pa/m]
+    fines: {density: 2650.0, d_over_df: 8.0}
+    contact: {stiffness: 1.0e3, damping: 0.1}   # normal stiffness [N/m], damping ratio [-]
+    run: {duration_over_transit: 20.0, dt_safety: 0.2}
+    statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 5.0,
+                 fit_start_fraction: 0.2, n_bootstrap: 200}
+    skeleton_params: {FCC_star: {enlargement: 0.02, displacement: 0.9}, RND: {...}}
+    quick: {box: ..., concentrations: [...], seeds: 2, duration_over_transit: 2.0}   # for --quick
+    jobs: 1
+
+The transit time is d_c / |v_w| (water crossing one coarse diameter).  Trapped-state detection
+(micro.statistics): speed threshold = speed_threshold_over_vw |v_w|, window = window_over_transit
+transit times.  Errors raise SweepConfigError with one line ``FILE: key 'a.b': problem``.
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import re
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+SKELETONS = ("FCC", "SC", "FCC_star", "SC_star", "RND")
+LATTICES = ("FCC", "SC", "FCC_star", "SC_star")
+EFFECTS = ("flow", "transport", "trapping", "gravity")
+#: keyword parameters accepted by micro.packing.make_skeleton per skeleton
+SKELETON_PARAMS = {
+    "FCC": (), "SC": (),
+    "FCC_star": ("enlargement", "displacement"), "SC_star": ("enlargement", "displacement"),
+    "RND": ("phi_start", "dphi", "dphi_min", "max_fire_steps"),
+}
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe loader that also reads 1e4 / 1.0e-3 as floats (YAML 1.2; PyYAML alone needs 1.0e+4)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+"
+               r"|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"),
+    list("-+0123456789."))
+
+
+class SweepConfigError(ValueError):
+    """Invalid sweep configuration (message: one line naming the file and the key)."""
+
+
+@dataclass(frozen=True)
+class Fluid:
+    viscosity: float = 1.0e-3  # Pa s
+    density: float = 1000.0  # kg/m^3
+
+
+@dataclass(frozen=True)
+class Forcing:
+    pressure_gradient: float = 1.0e4  # Pa/m
+
+
+@dataclass(frozen=True)
+class Fines:
+    density: float = 2650.0  # kg/m^3
+    d_over_df: float = 8.0
+
+
+@dataclass(frozen=True)
+class Contact:
+    stiffness: float = 1.0e3  # N/m
+    damping: float = 0.1  # ratio to critical
+
+
+@dataclass(frozen=True)
+class Run:
+    duration_over_transit: float = 20.0
+    dt_safety: float = 0.2
+
+
+@dataclass(frozen=True)
+class Statistics:
+    speed_threshold_over_vw: float = 0.02
+    window_over_transit: float = 5.0
+    fit_start_fraction: float = 0.2
+    n_bootstrap: int = 200
+
+
+@dataclass(frozen=True)
+class Quick:
+    box: tuple  # ((skeleton, value), ...)
+    concentrations: tuple
+    seeds: tuple
+    duration_over_transit: float
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    source: Path
+    text: str
+    output: Path
+    skeletons: tuple
+    concentrations: tuple
+    seeds: tuple
+    box: tuple  # ((skeleton, value), ...)
+    effects: tuple
+    d_c: float
+    fluid: Fluid
+    forcing: Forcing
+    fines: Fines
+    contact: Contact
+    run: Run
+    statistics: Statistics
+    skeleton_params: tuple  # ((skeleton, ((key, value), ...)), ...)
+    quick: Quick
+    jobs: int
+
+    def box_for(self, skeleton: str) -> float | int:
+        return dict(self.box)[skeleton]
+
+    def params_for(self, skeleton: str) -> dict:
+        return dict(dict(self.skeleton_params).get(skeleton, ()))
+
+    @property
+    def transport(self) -> bool:
+        return "transport" in self.effects
+
+    def quick_version(self) -> "SweepConfig":
+        """Shrunk copy for --quick (box, concentrations, seeds, duration from the `quick` section)."""
+        return replace(self, box=self.quick.box, concentrations=self.quick.concentrations,
+                       seeds=self.quick.seeds,
+                       run=replace(self.run, duration_over_transit=self.quick.duration_over_transit))
+
+    def points(self) -> list[tuple[str, float, int]]:
+        """All (skeleton, C, seed) points, in a fixed order."""
+        return [(s, c, k) for s in self.skeletons for c in self.concentrations for k in self.seeds]
+
+    def physics_fingerprint(self, skeleton: str) -> str:
+        """Hash of every setting that changes a point's result for `skeleton` (for --resume)."""
+        d = dict(effects=list(self.effects), d_c=self.d_c, box=self.box_for(skeleton),
+                 params=self.params_for(skeleton), fluid=asdict(self.fluid), forcing=asdict(self.forcing),
+                 fines=asdict(self.fines))
+        if self.transport:
+            d.update(contact=asdict(self.contact), run=asdict(self.run), statistics=asdict(self.statistics))
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# ----------------------------------------------------------------------------------------------
+class _V:
+    """Validation helpers bound to one file."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, msg: str):
+        raise SweepConfigError(f"{self.path}: key '{key}': {msg}")
+
+    def keys(self, d: Any, allowed, prefix: str = "", required=()) -> dict:
+        where = prefix.rstrip(".") or "(top level)"
+        if not isinstance(d, dict):
+            if prefix:
+                self.fail(where, f"must be a mapping, got {type(d).__name__}")
+            raise SweepConfigError(f"{self.path}: the file must contain a mapping of keys")
+        for k in d:
+            if not isinstance(k, str) or k not in allowed:
+                near = difflib.get_close_matches(str(k), allowed, n=1)
+                hint = f"; did you mean '{near[0]}'?" if near else ""
+                self.fail(prefix + str(k), f"unknown key{hint} (allowed: {', '.join(allowed)})")
+        for k in required:
+            if k not in d:
+                self.fail(prefix + k, "missing (required)")
+        return d
+
+    def number(self, key: str, v: Any, *, lo=None, hi=None, lo_open=False, hi_open=False,
+               integer=False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(key, f"must be a number, got {v!r}")
+        if not math.isfinite(v):
+            self.fail(key, f"must be finite, got {v!r}")
+        if integer and float(v) != int(v):
+            self.fail(key, f"must be an integer, got {v!r}")
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            self.fail(key, f"must be {'>' if lo_open else '>='} {lo}, got {v!r}")
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            self.fail(key, f"must be {'<' if hi_open else '<='} {hi}, got {v!r}")
+        return int(v) if integer else float(v)
+
+    def section(self, key: str, raw: Any, cls, specs: dict):
+        """Sub-mapping into dataclass cls; specs: field -> dict(number kwargs)."""
+        if raw is None:
+            return cls()
+        self.keys(raw, tuple(specs), key + ".")
+        kw = {k: self.number(f"{key}.{k}", raw[k], **specs[k]) for k in raw}
+        return cls(**kw)
+
+    def box(self, key: str, raw: Any, skeletons) -> tuple:
+        if isinstance(raw, dict):
+            self.keys(raw, SKELETONS, key + ".")
+            for s in skeletons:
+                if s not in raw:
+                    self.fail(f"{key}.{s}", "missing: give a box for every skeleton of the sweep")
+            vals = raw
+        else:
+            vals = {s: raw for s in skeletons}
+        out = []
+        for s in skeletons:
+            if s in LATTICES:
+                out.append((s, self.number(f"{key}.{s}" if isinstance(raw, dict) else key, vals[s],
+                                           lo=1, integer=True)))
+            else:
+                out.append((s, self.number(f"{key}.{s}" if isinstance(raw, dict) else key, vals[s],
+                                           lo=1.0)))
+        return tuple(out)
+
+    def concentrations(self, key: str, raw: Any) -> tuple:
+        if not isinstance(raw, list) or not raw:
+            self.fail(key, f"must be a non-empty list of concentrations, got {raw!r}")
+        cs = [self.number(f"{key}[{i}]", c, lo=0.0, hi=0.5, hi_open=True) for i, c in enumerate(raw)]
+        if len(set(cs)) != len(cs):
+            self.fail(key, f"duplicate values in {cs}")
+        return tuple(sorted(cs))
+
+    def seeds(self, key: str, raw: Any) -> tuple:
+        if isinstance(raw, list):
+            if not raw:
+                self.fail(key, "empty list")
+            s = [self.number(f"{key}[{i}]", v, lo=0, integer=True) for i, v in enumerate(raw)]
+            if len(set(s)) != len(s):
+                self.fail(key, f"duplicate seeds in {s}")
+            return tuple(s)
+        n = self.number(key, raw, lo=1, integer=True)
+        return tuple(range(n))
+
+
+_TOP = ("output", "skeletons", "concentrations", "seeds", "box", "effects", "d_c", "fluid", "forcing",
+        "fines", "contact", "run", "statistics", "skeleton_params", "quick", "jobs")
+_POS = dict(lo=0.0, lo_open=True)
+
+
+def load_sweep_config(path: str | Path) -> SweepConfig:
+    """Read and validate a sweep YAML file (SweepConfigError on any problem)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise SweepConfigError(f"{path}: cannot read the sweep config ({e.strerror})") from None
+    try:
+        raw = yaml.load(text, Loader=_Loader)  # noqa: S506 (safe loader subclass)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise SweepConfigError(f"{path}: invalid YAML{where}: {getattr(e, 'problem', e)}") from None
+    return parse_sweep_config(raw, path, text)
+
+
+def parse_sweep_config(raw: Any, path: Path, text: str = "") -> SweepConfig:
+    """Validate an already-parsed mapping (path: for messages and relative paths)."""
+    path = Path(path)
+    v = _V(path)
+    v.keys(raw, _TOP, required=("output", "skeletons", "concentrations", "seeds", "box"))
+
+    out = raw["output"]
+    if not isinstance(out, str) or not out.endswith(".h5"):
+        v.fail("output", f"must be a path ending in .h5, got {out!r}")
+    output = (path.parent / out).resolve()
+
+    sk = raw["skeletons"]
+    if not isinstance(sk, list) or not sk:
+        v.fail("skeletons", f"must be a non-empty list from {', '.join(SKELETONS)}")
+    for i, s in enumerate(sk):
+        if s not in SKELETONS:
+            near = difflib.get_close_matches(str(s), SKELETONS, n=1)
+            hint = f"; did you mean '{near[0]}'?" if near else ""
+            v.fail(f"skeletons[{i}]", f"unknown skeleton {s!r}{hint} (allowed: {', '.join(SKELETONS)})")
+    if len(set(sk)) != len(sk):
+        v.fail("skeletons", f"duplicate names in {sk}")
+    skeletons = tuple(sk)
+
+    concentrations = v.concentrations("concentrations", raw["concentrations"])
+    seeds = v.seeds("seeds", raw["seeds"])
+    box = v.box("box", raw["box"], skeletons)
+
+    eff = raw.get("effects", ["flow"])
+    if not isinstance(eff, list) or not eff:
+        v.fail("effects", f"must be a non-empty list from {', '.join(EFFECTS)}")
+    for i, e in enumerate(eff):
+        if e not in EFFECTS:
+            near = difflib.get_close_matches(str(e), EFFECTS, n=1)
+            hint = f"; did you mean '{near[0]}'?" if near else ""
+            v.fail(f"effects[{i}]", f"unknown effect {e!r}{hint} (allowed: {', '.join(EFFECTS)})")
+    if "flow" not in eff:
+        v.fail("effects", "must include 'flow' (every point solves the flow)")
+    for e in ("trapping", "gravity"):
+        if e in eff and "transport" not in eff:
+            v.fail("effects", f"'{e}' needs 'transport'")
+    effects = tuple(e for e in EFFECTS if e in eff)
+
+    d_c = v.number("d_c", raw.get("d_c", 5.0e-3), **_POS)
+    fluid = v.section("fluid", raw.get("fluid"), Fluid, {"viscosity": _POS, "density": _POS})
+    forcing = v.section("forcing", raw.get("forcing"), Forcing, {"pressure_gradient": _POS})
+    fines = v.section("fines", raw.get("fines"), Fines,
+                      {"density": _POS, "d_over_df": dict(lo=1.0, lo_open=True)})
+    contact = v.section("contact", raw.get("contact"), Contact, {"stiffness": _POS, "damping": dict(lo=0.0)})
+    run = v.section("run", raw.get("run"), Run,
+                    {"duration_over_transit": _POS, "dt_safety": dict(lo=0.0, lo_open=True, hi=1.0)})
+    stats = v.section("statistics", raw.get("statistics"), Statistics,
+                      {"speed_threshold_over_vw": _POS, "window_over_transit": _POS,
+                       "fit_start_fraction": dict(lo=0.0, hi=1.0, hi_open=True),
+                       "n_bootstrap": dict(lo=0, integer=True)})
+    jobs = v.number("jobs", raw.get("jobs", 1), lo=1, integer=True)
+
+    sp = raw.get("skeleton_params") or {}
+    v.keys(sp, SKELETONS, "skeleton_params.")
+    params = []
+    for s, p in sp.items():
+        allowed = SKELETON_PARAMS[s]
+        if not allowed:
+            v.fail(f"skeleton_params.{s}", "this skeleton takes no parameters")
+        v.keys(p, allowed, f"skeleton_params.{s}.")
+        integer = {"max_fire_steps"}
+        params.append((s, tuple(sorted((k, v.number(f"skeleton_params.{s}.{k}", x, lo=0.0,
+                                                    integer=k in integer)) for k, x in p.items()))))
+    skeleton_params = tuple(sorted(params))
+
+    q = raw.get("quick") or {}
+    v.keys(q, ("box", "concentrations", "seeds", "duration_over_transit"), "quick.")
+    q_box = v.box("quick.box", q["box"], skeletons) if "box" in q else tuple(
+        (s, 2 if s in LATTICES else 4.0) for s in skeletons)
+    q_c = v.concentrations("quick.concentrations", q["concentrations"]) if "concentrations" in q else \
+        tuple(sorted({concentrations[0], concentrations[len(concentrations) // 2]}))
+    q_seeds = v.seeds("quick.seeds", q["seeds"]) if "seeds" in q else seeds[:2]
+    q_dur = v.number("quick.duration_over_transit", q["duration_over_transit"], **_POS) \
+        if "duration_over_transit" in q else min(run.duration_over_transit, 2.0)
+    quick = Quick(q_box, q_c, q_seeds, q_dur)
+
+    return SweepConfig(source=path.resolve(), text=text, output=output, skeletons=skeletons,
+                       concentrations=concentrations, seeds=seeds, box=box, effects=effects, d_c=d_c,
+                       fluid=fluid, forcing=forcing, fines=fines, contact=contact, run=run,
+                       statistics=stats, skeleton_params=skeleton_params, quick=quick, jobs=jobs)

@@ -1,0 +1,25 @@
+# Default micro sweep: produces the committed default tables (DESIGN 5.1/5.2, issue 6).
+#   python -m micro.sweep tables/default_sweep.yaml --jobs 2 --resume      (make sweep)
+# All columns: kappa(C) with fixed fines, then coupled DEM-PFV transport for lambda, delta, l_f, l_t.
+output: default.h5                      # relative to this file -> tables/default.h5
+skeletons: [FCC, FCC_star, SC_star, RND]
+concentrations: [0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06]
+seeds: 3
+box: {FCC: 3, FCC_star: 3, SC_star: 4, RND: 6.0}   # unit cells per side; RND: box edge in d_c
+effects: [flow, transport, trapping]
+d_c: 5.0e-3                             # m (seed paper)
+fluid: {viscosity: 1.0e-3, density: 1000.0}
+forcing: {pressure_gradient: 1.0e4}     # Pa/m (about one hydraulic gradient)
+fines: {density: 2650.0, d_over_df: 8.0}
+contact: {stiffness: 1.0e3, damping: 0.1}
+run: {duration_over_transit: 20.0, dt_safety: 0.2}
+statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 5.0, fit_start_fraction: 0.2, n_bootstrap: 200}
+skeleton_params:
+  FCC_star: {enlargement: 0.02, displacement: 0.9}
+  SC_star: {enlargement: 0.02, displacement: 0.9}
+quick:                                  # --quick: tiny boxes, two concentrations, two seeds
+  box: {FCC: 2, FCC_star: 2, SC_star: 2, RND: 4.0}
+  concentrations: [0.0, 0.02]
+  seeds: 2
+  duration_over_transit: 2.0
+jobs: 1

@@ -1,0 +1,272 @@
+"""micro.sweep: CLI contract, resume/jobs/atomic logic (with injected point functions), aggregation.
+
+The fake point functions below are deterministic closed forms (a Kozeny-Carman law with small
+seed-dependent noise; telegraph-process trajectories with known rates), so the table can be checked
+against exact answers.  One real end-to-end run uses helper A's micro.flow_point when available.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from micro.statistics import simulate_telegraph, telegraph_expectations, trajectory_statistics
+from micro.sweep import main, points_dir, run_sweep
+from micro.sweep_config import load_sweep_config
+from micro.tables import carman_T0, kozeny_carman_kappa, read_table_file, read_tables
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+PY = sys.executable
+
+PHI0 = {"FCC": 0.2595, "RND": 0.37, "SC_star": 0.48, "FCC_star": 0.28, "SC": 0.4764}
+KAPPA0, C0 = 7.0e-4, 0.02
+NOISE = 0.01  # relative, per seed
+
+
+def _log_call(sk, C, seed):
+    log = os.environ.get("FAKE_LOG")
+    if log:
+        Path(log, f"{sk}_{C!r}_{seed}_{uuid.uuid4().hex}").touch()
+    fail = os.environ.get("FAKE_FAIL")
+    if fail and f"seed={seed}" == fail:
+        raise RuntimeError(f"fake failure for seed {seed}\nsecond line must not show")
+    delay = float(os.environ.get("FAKE_DELAY", "0"))
+    if delay:
+        time.sleep(delay)
+
+
+def fake_flow(sk, C, seed, cfg):
+    _log_call(sk, C, seed)
+    phi0 = PHI0[sk]
+    T0 = carman_T0(KAPPA0, phi0)
+    k = kozeny_carman_kappa(C, KAPPA0, phi0, T0, T0 / np.sqrt(C0), C0)
+    rng = np.random.default_rng([seed, int(round(C * 1e6)), len(sk)])
+    return {"kappa_over_d2": float(k * (1 + NOISE * rng.standard_normal())), "porosity_clean": phi0,
+            "n_fines": int(round(C * 1e4)), "n_coarse": 108, "box": f"fake box {cfg.box_for(sk)}",
+            "timings": {"solve": 0.0}}
+
+
+TELEGRAPH = dict(v=1.0e-3, D0=1e-9, tau_f=20.0, tau_t=10.0)  # SI: m/s, m^2/s, s
+
+
+def fake_transport(sk, C, seed, cfg):
+    if C == 0.0:
+        return fake_flow(sk, C, seed, cfg)
+    res = fake_flow(sk, C, seed, cfg)
+    times = np.arange(0.0, 400.0 + 1e-9, 0.1)
+    trap = sk == "FCC"
+    p = TELEGRAPH if trap else dict(TELEGRAPH, tau_f=np.inf, tau_t=0.0)
+    x = simulate_telegraph(40, times, seed=1000 * seed + int(C * 1e4), **p)
+    st = trajectory_statistics(times, x, (1, 0, 0), v_w=2.0e-3, speed_threshold=5e-4, window=0.2,
+                               n_bootstrap=50, seed=seed)
+    res.update(stats=st, duration_over_transit=400.0 * 2.0e-3 / cfg.d_c, n_retriangulations=3)
+    return res
+
+
+CFG = """\
+output: out/t.h5
+skeletons: [FCC, RND]
+concentrations: [0.0, 0.01, 0.02, 0.04, 0.06]
+seeds: 3
+box: {FCC: 3, RND: 6.0}
+effects: [flow]
+quick: {concentrations: [0.0, 0.04], seeds: 2}
+"""
+
+
+@pytest.fixture
+def cfg_path(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text(CFG)
+    return p
+
+
+def _cli(args, env_extra=None, **kw):
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", MPLBACKEND="Agg")
+    env.update(env_extra or {})
+    return subprocess.run([PY, "-m", "micro.sweep", *args], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=120, **kw)
+
+
+# ------------------------------------------------------------------------------------------ flow
+def test_flow_sweep_table_matches_points_and_fit(cfg_path):
+    cfg = load_sweep_config(cfg_path)
+    res = run_sweep(cfg, point_fn=fake_flow)
+    assert res.failures == [] and res.computed == 10 * 3 and res.resumed == 0
+    meta, tabs = read_table_file(res.table)
+    assert meta.sweep_config == CFG and meta.generator.startswith("micro.sweep")
+    assert {p.name for p in res.plots} == {"t_kappa.png"}
+    for sk, t in tabs.items():
+        np.testing.assert_array_equal(t.C, cfg.concentrations)
+        vals = np.array([[fake_flow(sk, C, s, cfg)["kappa_over_d2"] for s in range(3)] for C in t.C])
+        np.testing.assert_allclose(t.kappa_over_d2, vals.mean(1), rtol=1e-15)
+        np.testing.assert_allclose(t.kappa_over_d2_se, vals.std(1, ddof=1) / np.sqrt(3), rtol=1e-12)
+        assert t.porosity_clean == pytest.approx(PHI0[sk]) and t.seeds == 3 and t.n_coarse == 108
+        # the fit recovers the law behind the fake points: 1% noise, 15 points (see test_tables)
+        assert t.kc_C0 == pytest.approx(C0, rel=0.3) and t.kappa0_over_d2 == pytest.approx(KAPPA0, rel=0.02)
+        assert t.kc_a == pytest.approx(t.kc_T0 / np.sqrt(t.kc_C0), rel=1e-12)
+        assert np.all(np.isnan(t.lam)) and np.all(t.duration_over_transit == 0)  # flow only
+        assert t.box == "fake box 3" if sk == "FCC" else t.box == "fake box 6.0"
+    recs = sorted(points_dir(cfg.output).glob("*.json"))
+    assert len(recs) == 30 and json.loads(recs[0].read_text())["status"] == "ok"
+
+
+def test_jobs_and_serial_give_identical_tables(cfg_path, tmp_path):
+    cfg = load_sweep_config(cfg_path)
+    a = run_sweep(cfg, point_fn=fake_flow, plots=False)
+    ta = read_tables(a.table)
+    from dataclasses import replace
+    cfg2 = replace(cfg, output=tmp_path / "par" / "t.h5")
+    b = run_sweep(cfg2, point_fn=fake_flow, jobs=2, plots=False)
+    tb = read_tables(b.table)
+    for sk in ta:
+        for f in ("C", "kappa_over_d2", "kappa_over_d2_se", "lam", "n_fines"):
+            assert getattr(ta[sk], f).tobytes() == getattr(tb[sk], f).tobytes()
+        assert ta[sk].kc_C0 == tb[sk].kc_C0
+
+
+def test_failures_are_recorded_and_resume_recomputes_only_them(cfg_path, tmp_path, monkeypatch):
+    log = tmp_path / "log"
+    log.mkdir()
+    monkeypatch.setenv("FAKE_LOG", str(log))
+    monkeypatch.setenv("FAKE_FAIL", "seed=1")
+    cfg = load_sweep_config(cfg_path)
+    r1 = run_sweep(cfg, point_fn=fake_flow, plots=False)
+    assert len(r1.failures) == 10 and r1.table is not None  # table from the seeds that worked
+    assert all("fake failure for seed 1" in f and "second line" not in f for f in r1.failures)
+    assert len(list(points_dir(cfg.output).glob("*.failed.json"))) == 10
+    assert read_tables(r1.table)["FCC"].extras["n_seeds_ok"].tolist() == [2.0] * 5
+    n1 = len(list(log.iterdir()))
+    monkeypatch.delenv("FAKE_FAIL")
+    r2 = run_sweep(cfg, point_fn=fake_flow, resume=True, plots=False)
+    assert r2.failures == [] and r2.resumed == 20 and r2.computed == 10
+    assert len(list(log.iterdir())) - n1 == 10
+    assert not list(points_dir(cfg.output).glob("*.failed.json"))
+    # nothing to do: everything resumed; the table is identical to a clean run
+    r3 = run_sweep(cfg, point_fn=fake_flow, resume=True, plots=False)
+    assert r3.computed == 0 and len(list(log.iterdir())) - n1 == 10
+    # a changed physics setting invalidates the stored points
+    p2 = cfg_path.parent / "v.yaml"
+    p2.write_text(CFG + "fluid: {viscosity: 2.0e-3}\n")
+    r4 = run_sweep(load_sweep_config(p2), point_fn=fake_flow, resume=True, plots=False)
+    assert r4.computed == 30
+
+
+def test_interrupted_cli_loses_nothing(cfg_path, tmp_path):
+    log = tmp_path / "log"
+    log.mkdir()
+    env = {"FAKE_LOG": str(log), "FAKE_DELAY": "0.15"}
+    args = [str(cfg_path), "--point-function", "test_sweep_cli:fake_flow", "--no-plots"]
+    proc = subprocess.Popen([PY, "-m", "micro.sweep", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT,
+                            env=dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", **env))
+    folder = points_dir(tmp_path / "out" / "t.h5")
+    t0 = time.time()
+    while len(list(folder.glob("*.json"))) < 5 and time.time() - t0 < 60:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "rerun with --resume" in err and "Traceback" not in err
+    done = len(list(folder.glob("*.json")))
+    assert 5 <= done < 30 and not list(folder.glob("*.tmp"))
+    r = _cli(args + ["--resume"], {"FAKE_LOG": str(log)})
+    assert r.returncode == 0, r.stderr
+    assert f"({30 - done} computed, {done} resumed, 0 failed)" in r.stdout
+    # every point ran once, except at most the one in flight when interrupted
+    assert 30 <= len(list(log.iterdir())) <= 31
+
+
+def test_quick_option_shrinks_and_renames(cfg_path):
+    r = _cli([str(cfg_path), "--quick", "--point-function", "test_sweep_cli:fake_flow"])
+    assert r.returncode == 0, r.stderr
+    t = read_tables(cfg_path.parent / "out" / "t_quick.h5")
+    assert t["FCC"].C.tolist() == [0.0, 0.04] and t["FCC"].seeds == 2 and t["RND"].box == "fake box 4.0"
+    assert "--quick" in read_table_file(cfg_path.parent / "out" / "t_quick.h5")[0].sweep_config
+    assert (cfg_path.parent / "out" / "t_quick_kappa.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["missing.yaml"], "cannot read the sweep config"),
+    (["BAD"], "key 'seed': unknown key; did you mean 'seeds'?"),
+    (["GOOD", "--jobs", "0"], "--jobs must be >= 1"),
+    (["GOOD", "--jobs", "two"], "invalid int value"),
+    (["GOOD", "--executor", "threads"], "invalid choice"),
+    (["GOOD", "--output", "x.csv"], "--output must end in .h5"),
+    (["GOOD", "--point-function", "nomodule_xyz:f"], "--point-function"),
+    ([], "the following arguments are required"),
+])
+def test_invalid_input_exit_2_one_line(cfg_path, args, fragment, capsys):
+    bad = cfg_path.parent / "bad.yaml"
+    bad.write_text(CFG.replace("seeds:", "seed:"))
+    args = [str(bad) if a == "BAD" else str(cfg_path) if a == "GOOD" else a for a in args]
+    try:
+        code = main(args)
+    except SystemExit as e:  # argparse errors
+        code = e.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and fragment in lines[0], err
+    assert not points_dir(cfg_path.parent / "out" / "t.h5").exists()  # nothing ran
+
+
+def test_invalid_config_as_a_real_process(cfg_path):
+    bad = cfg_path.parent / "bad.yaml"
+    bad.write_text(CFG.replace("[FCC, RND]", "[FCC, RDN]"))
+    r = _cli([str(bad)])
+    assert r.returncode == 2 and "Traceback" not in r.stderr and r.stdout == ""
+    assert r.stderr.strip() == (f"micro.sweep: error: {bad}: key 'skeletons[1]': unknown skeleton 'RDN'; "
+                                "did you mean 'RND'? (allowed: FCC, SC, FCC_star, SC_star, RND)")
+
+
+# ------------------------------------------------------------------------------------------ transport
+def test_transport_columns_from_trajectories(tmp_path):
+    p = tmp_path / "tr.yaml"
+    p.write_text(CFG.replace("effects: [flow]", "effects: [flow, transport, trapping]")
+                 .replace("[0.0, 0.01, 0.02, 0.04, 0.06]", "[0.0, 0.02]"))
+    cfg = load_sweep_config(p)
+    res = run_sweep(cfg, point_fn=fake_transport)
+    assert res.failures == [] and {q.name for q in res.plots} == {"t_kappa.png", "t_transport.png"}
+    tabs = read_tables(res.table)
+    ex = telegraph_expectations(**TELEGRAPH)
+    d = cfg.d_c
+    fcc, rnd = tabs["FCC"], tabs["RND"]
+    # C = 0: no fines, transport columns not measured
+    assert np.isnan(fcc.lam[0]) and np.isnan(fcc.l_f_over_d[0]) and fcc.duration_over_transit[0] == 0
+    # trapping skeleton: every parameter within 3 of its standard error (3 seeds pooled)
+    z = lambda v, se, true: abs(v - true) / se  # noqa: E731
+    assert z(fcc.lam[1], fcc.lam_se[1], ex["v_p"] / 2e-3) < 3
+    assert z(fcc.delta_over_d[1], fcc.delta_over_d_se[1], ex["D"] / 2e-3 / d) < 3
+    assert z(fcc.l_f_over_d[1], fcc.l_f_over_d_se[1], TELEGRAPH["tau_f"] * ex["v_p"] / d) < 3
+    assert z(fcc.l_t_over_d[1], fcc.l_t_over_d_se[1], TELEGRAPH["tau_t"] * ex["v_p"] / d) < 3
+    assert fcc.extras["n_trapping_events"][1] > 500 and fcc.extras["n_retriangulations"][1] == 9
+    assert fcc.duration_over_transit[1] == pytest.approx(160.0)
+    # no trapping: l_f = inf (se nan), l_t not measurable; lambda and delta still finite
+    assert rnd.l_f_over_d[1] == np.inf and np.isnan(rnd.l_f_over_d_se[1]) and np.isnan(rnd.l_t_over_d[1])
+    assert z(rnd.lam[1], rnd.lam_se[1], 0.5) < 3 and np.isfinite(rnd.delta_over_d[1])
+    assert rnd.extras["n_trapping_events"][1] == 0
+
+
+# ------------------------------------------------------------------------------------------ real
+def test_real_quick_flow_sweep(tmp_path):
+    pytest.importorskip("micro.flow_point")
+    out = tmp_path / "quick.h5"
+    r = _cli([str(ROOT / "tables" / "quick_sweep.yaml"), "--output", str(out), "--jobs", "1"])
+    assert r.returncode == 0, r.stderr
+    tabs = read_tables(out)
+    assert set(tabs) == {"FCC", "FCC_star", "SC_star", "RND"}
+    for sk, t in tabs.items():
+        assert t.C.tolist() == [0.0, 0.02]
+        # fines do not raise the permeability beyond noise (tiny quick boxes, 2 seeds: 3 se);
+        # clean permeabilities in the range of packed spheres (FCC ~1.5e-4 ... SC* ~4e-3)
+        k, se = t.kappa_over_d2, np.nan_to_num(t.kappa_over_d2_se)
+        assert np.all(np.isfinite(k)) and k[1] < k[0] + 3 * np.hypot(se[0], se[1]), (sk, k, se)
+        assert 1e-4 < k[0] < 1e-2 and t.n_fines[0] == 0 and t.n_fines[1] > 0
+        assert "unit cells" in t.box or "edge" in t.box
+    assert (tmp_path / "quick_kappa.png").is_file()

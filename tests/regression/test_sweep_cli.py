@@ -270,3 +270,23 @@ def test_real_quick_flow_sweep(tmp_path):
         assert 1e-4 < k[0] < 1e-2 and t.n_fines[0] == 0 and t.n_fines[1] > 0
         assert "unit cells" in t.box or "edge" in t.box
     assert (tmp_path / "quick_kappa.png").is_file()
+
+
+# ------------------------------------------------------------------------------------------ MPI
+@pytest.mark.mpi
+@pytest.mark.parametrize("launch", [
+    ["-n", "1", PY, "-m", "micro.sweep"],                       # workers spawned by MPIPoolExecutor
+    ["-n", "3", PY, "-m", "mpi4py.futures", "-m", "micro.sweep"],  # workers are the other ranks
+])
+def test_mpi_executor_matches_serial(cfg_path, tmp_path, launch):
+    serial = run_sweep(load_sweep_config(cfg_path), point_fn=fake_flow, plots=False)
+    mpiexec = Path(PY).with_name("mpiexec")
+    out = tmp_path / "mpi" / "t.h5"
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", UCX_TLS="self,sm,tcp", OMP_NUM_THREADS="1")
+    r = subprocess.run([str(mpiexec), *launch, str(cfg_path), "--executor", "mpi", "--jobs", "2", "--no-plots",
+                        "--point-function", "test_sweep_cli:fake_flow", "--output", str(out)],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    a, b = read_tables(serial.table), read_tables(out)
+    for sk in a:
+        assert a[sk].kappa_over_d2.tobytes() == b[sk].kappa_over_d2.tobytes()

@@ -37,10 +37,11 @@ def allocate(n_particles: int, n: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
             np.zeros(n_particles, dtype=np.int64))
 
 
-@njit(cache=True)
-def cell_coord(x: float, width: float, n: int) -> int:
-    """Cell coordinate of a wrapped coordinate ``x`` in [0, L); guards the rounding at x -> L."""
-    c = int(x / width)
+@njit(cache=True, inline="always")
+def cell_coord(x: float, inv_width: float, n: int) -> int:
+    """Cell coordinate of a wrapped coordinate ``x`` in [0, L) (``inv_width`` = n / L); guards the
+    rounding at x -> L."""
+    c = int(x * inv_width)
     if c >= n:
         c = n - 1
     elif c < 0:
@@ -52,7 +53,7 @@ def cell_coord(x: float, width: float, n: int) -> int:
 def build(pos, box, n, cell_start, order, cell_of):
     """Fill the cell list for wrapped positions ``pos`` (P,3) in place (counting sort, O(P + ncell))."""
     nx, ny, nz = n[0], n[1], n[2]
-    wx, wy, wz = box[0] / nx, box[1] / ny, box[2] / nz
+    wx, wy, wz = nx / box[0], ny / box[1], nz / box[2]
     ncell = nx * ny * nz
     for c in range(ncell + 1):
         cell_start[c] = 0
@@ -77,11 +78,18 @@ def build(pos, box, n, cell_start, order, cell_of):
     cell_start[0] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrap_index(c: int, n: int) -> tuple[int, int]:
-    """Wrapped cell coordinate and the integer period shift of an unwrapped coordinate ``c``."""
-    s = c // n  # floor division also for negative c
-    return c - s * n, s
+    """Wrapped cell coordinate and the integer period shift of an unwrapped coordinate ``c``
+    (floor division by n, done with additions: c is within a few periods of [0, n))."""
+    s = 0
+    while c < 0:
+        c += n
+        s -= 1
+    while c >= n:
+        c -= n
+        s += 1
+    return c, s
 
 
 @njit(cache=True)

@@ -96,17 +96,17 @@ def contact_forces(pos, vel, rad, mass, box,
     ncont = 0
     nx, ny, nz = fn[0], fn[1], fn[2]
     mx, my, mz = cn[0], cn[1], cn[2]
-    cwx, cwy, cwz = box[0] / mx, box[1] / my, box[2] / mz
+    cwx, cwy, cwz = mx / box[0], my / box[1], mz / box[2]
+    fwx, fwy, fwz = nx / box[0], ny / box[1], nz / box[2]
     for i in range(F):
         xi0 = pos[i, 0]
         xi1 = pos[i, 1]
         xi2 = pos[i, 2]
         ri = rad[i]
         # ---- fine-fine, pairs j > i only (each pair once, exact action-reaction)
-        c = fcell[i]
-        cz = c % nz
-        cy = (c // nz) % ny
-        cx = c // (ny * nz)
+        cx = cell_list.cell_coord(xi0, fwx, nx)
+        cy = cell_list.cell_coord(xi1, fwy, ny)
+        cz = cell_list.cell_coord(xi2, fwz, nz)
         for ox in range(-fk[0], fk[0] + 1):
             wx, sx = cell_list.wrap_index(cx + ox, nx)
             for oy in range(-fk[1], fk[1] + 1):
@@ -189,12 +189,12 @@ def elastic_energy(pos, rad, box, fn, fk, fstart, forder, fcell,
     e = 0.0
     nx, ny, nz = fn[0], fn[1], fn[2]
     mx, my, mz = cn[0], cn[1], cn[2]
-    cwx, cwy, cwz = box[0] / mx, box[1] / my, box[2] / mz
+    cwx, cwy, cwz = mx / box[0], my / box[1], mz / box[2]
+    fwx, fwy, fwz = nx / box[0], ny / box[1], nz / box[2]
     for i in range(F):
-        c = fcell[i]
-        cz = c % nz
-        cy = (c // nz) % ny
-        cx = c // (ny * nz)
+        cx = cell_list.cell_coord(pos[i, 0], fwx, nx)
+        cy = cell_list.cell_coord(pos[i, 1], fwy, ny)
+        cz = cell_list.cell_coord(pos[i, 2], fwz, nz)
         for ox in range(-fk[0], fk[0] + 1):
             wx, sx = cell_list.wrap_index(cx + ox, nx)
             for oy in range(-fk[1], fk[1] + 1):

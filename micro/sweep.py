@@ -239,7 +239,7 @@ def aggregate(cfg: SweepConfig, records: list[dict]) -> tuple[dict[str, Skeleton
     for sk in cfg.skeletons:
         recs = [r for r in records if r["skeleton"] == sk and r["status"] == "ok"]
         rows = []
-        for C in cfg.concentrations:
+        for C in cfg.concentrations_for(sk):
             rs = sorted((r for r in recs if r["C"] == C), key=lambda r: r["seed"])
             if not rs:
                 warnings.append(f"{sk} C={C:g}: no successful seed, left out of the table")

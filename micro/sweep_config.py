@@ -5,6 +5,7 @@ Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
     output: tables/NAME.h5              # table path, relative to this file            (required)
     skeletons: [FCC, FCC_star, SC_star, RND]   # subset of FCC SC FCC_star SC_star RND (required)
     concentrations: [0.0, 0.02, ...]    # C = fine volume / box volume, 0 <= C < 0.5   (required)
+                                        # a list for all skeletons or a mapping per skeleton
     seeds: 3                            # number of seeds (0..n-1) or a list of ints  (required)
     box: 3                              # unit cells per side (lattices, integer) or box edge in d_c
                                         # (RND); a number for all or a mapping per skeleton (required)
@@ -20,6 +21,7 @@ Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
                  fit_start_fraction: 0.2, n_bootstrap: 200}
     skeleton_params: {FCC_star: {enlargement: 0.02, displacement: 0.9}, RND: {...}}
     quick: {box: ..., concentrations: [...], seeds: 2, duration_over_transit: 2.0}   # for --quick
+                                        # (defaults: 2 cells / 4 d_c, first and middle C, 2 seeds)
     jobs: 1
 
 The transit time is d_c / |v_w| (water crossing one coarse diameter).  Trapped-state detection
@@ -105,7 +107,7 @@ class Statistics:
 @dataclass(frozen=True)
 class Quick:
     box: tuple  # ((skeleton, value), ...)
-    concentrations: tuple
+    concentrations: tuple  # ((skeleton, (C, ...)), ...)
     seeds: tuple
     duration_over_transit: float
 
@@ -116,7 +118,7 @@ class SweepConfig:
     text: str
     output: Path
     skeletons: tuple
-    concentrations: tuple
+    concentrations: tuple  # ((skeleton, (C, ...)), ...), C increasing
     seeds: tuple
     box: tuple  # ((skeleton, value), ...)
     effects: tuple
@@ -130,6 +132,9 @@ class SweepConfig:
     skeleton_params: tuple  # ((skeleton, ((key, value), ...)), ...)
     quick: Quick
     jobs: int
+
+    def concentrations_for(self, skeleton: str) -> tuple:
+        return dict(self.concentrations)[skeleton]
 
     def box_for(self, skeleton: str) -> float | int:
         return dict(self.box)[skeleton]
@@ -149,7 +154,7 @@ class SweepConfig:
 
     def points(self) -> list[tuple[str, float, int]]:
         """All (skeleton, C, seed) points, in a fixed order."""
-        return [(s, c, k) for s in self.skeletons for c in self.concentrations for k in self.seeds]
+        return [(s, c, k) for s in self.skeletons for c in self.concentrations_for(s) for k in self.seeds]
 
     def physics_fingerprint(self, skeleton: str) -> str:
         """Hash of every setting that changes a point's result for `skeleton` (for --resume)."""
@@ -228,13 +233,24 @@ class _V:
                                            lo=1.0)))
         return tuple(out)
 
-    def concentrations(self, key: str, raw: Any) -> tuple:
+    def _clist(self, key: str, raw: Any) -> tuple:
         if not isinstance(raw, list) or not raw:
             self.fail(key, f"must be a non-empty list of concentrations, got {raw!r}")
         cs = [self.number(f"{key}[{i}]", c, lo=0.0, hi=0.5, hi_open=True) for i, c in enumerate(raw)]
         if len(set(cs)) != len(cs):
             self.fail(key, f"duplicate values in {cs}")
         return tuple(sorted(cs))
+
+    def concentrations(self, key: str, raw: Any, skeletons) -> tuple:
+        """A list for every skeleton, or a mapping skeleton -> list; returns ((skeleton, Cs), ...)."""
+        if isinstance(raw, dict):
+            self.keys(raw, SKELETONS, key + ".")
+            for s in skeletons:
+                if s not in raw:
+                    self.fail(f"{key}.{s}", "missing: give the concentrations of every skeleton of the sweep")
+            return tuple((s, self._clist(f"{key}.{s}", raw[s])) for s in skeletons)
+        cs = self._clist(key, raw)
+        return tuple((s, cs) for s in skeletons)
 
     def seeds(self, key: str, raw: Any) -> tuple:
         if isinstance(raw, list):
@@ -292,7 +308,7 @@ def parse_sweep_config(raw: Any, path: Path, text: str = "") -> SweepConfig:
         v.fail("skeletons", f"duplicate names in {sk}")
     skeletons = tuple(sk)
 
-    concentrations = v.concentrations("concentrations", raw["concentrations"])
+    concentrations = v.concentrations("concentrations", raw["concentrations"], skeletons)
     seeds = v.seeds("seeds", raw["seeds"])
     box = v.box("box", raw["box"], skeletons)
 
@@ -342,8 +358,8 @@ def parse_sweep_config(raw: Any, path: Path, text: str = "") -> SweepConfig:
     v.keys(q, ("box", "concentrations", "seeds", "duration_over_transit"), "quick.")
     q_box = v.box("quick.box", q["box"], skeletons) if "box" in q else tuple(
         (s, 2 if s in LATTICES else 4.0) for s in skeletons)
-    q_c = v.concentrations("quick.concentrations", q["concentrations"]) if "concentrations" in q else \
-        tuple(sorted({concentrations[0], concentrations[len(concentrations) // 2]}))
+    q_c = v.concentrations("quick.concentrations", q["concentrations"], skeletons) if "concentrations" in q \
+        else tuple((s, tuple(sorted({cs[0], cs[len(cs) // 2]}))) for s, cs in concentrations)
     q_seeds = v.seeds("quick.seeds", q["seeds"]) if "seeds" in q else seeds[:2]
     q_dur = v.number("quick.duration_over_transit", q["duration_over_transit"], **_POS) \
         if "duration_over_transit" in q else min(run.duration_over_transit, 2.0)

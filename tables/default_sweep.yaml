@@ -3,7 +3,11 @@
 # All columns: kappa(C) with fixed fines, then coupled DEM-PFV transport for lambda, delta, l_f, l_t.
 output: default.h5                      # relative to this file -> tables/default.h5
 skeletons: [FCC, FCC_star, SC_star, RND]
-concentrations: [0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06]
+concentrations:                         # up to ~85-90% of the largest C random insertion reaches
+  FCC: [0.0, 0.007, 0.014, 0.021, 0.028, 0.035, 0.042]        # max reached 0.0485 (3 cells)
+  FCC_star: [0.0, 0.008, 0.016, 0.024, 0.032, 0.040, 0.048]   # max reached 0.056
+  SC_star: [0.0, 0.02, 0.04, 0.06, 0.08, 0.10, 0.12]          # max reached 0.135 (4 cells)
+  RND: [0.0, 0.011, 0.022, 0.033, 0.044, 0.055, 0.066]        # max reached 0.078 (edge 6 d_c)
 seeds: 3
 box: {FCC: 3, FCC_star: 3, SC_star: 4, RND: 6.0}   # unit cells per side; RND: box edge in d_c
 effects: [flow, transport, trapping]
@@ -19,7 +23,7 @@ skeleton_params:
   SC_star: {enlargement: 0.02, displacement: 0.9}
 quick:                                  # --quick: tiny boxes, two concentrations, two seeds
   box: {FCC: 2, FCC_star: 2, SC_star: 2, RND: 4.0}
-  concentrations: [0.0, 0.02]
+  concentrations: [0.0, 0.02]              # the same two for every skeleton
   seeds: 2
   duration_over_transit: 2.0
 jobs: 1

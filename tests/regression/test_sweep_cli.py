@@ -104,7 +104,7 @@ def test_flow_sweep_table_matches_points_and_fit(cfg_path):
     assert meta.sweep_config == CFG and meta.generator.startswith("micro.sweep")
     assert {p.name for p in res.plots} == {"t_kappa.png"}
     for sk, t in tabs.items():
-        np.testing.assert_array_equal(t.C, cfg.concentrations)
+        np.testing.assert_array_equal(t.C, cfg.concentrations_for(sk))
         vals = np.array([[fake_flow(sk, C, s, cfg)["kappa_over_d2"] for s in range(3)] for C in t.C])
         np.testing.assert_allclose(t.kappa_over_d2, vals.mean(1), rtol=1e-15)
         np.testing.assert_allclose(t.kappa_over_d2_se, vals.std(1, ddof=1) / np.sqrt(3), rtol=1e-12)

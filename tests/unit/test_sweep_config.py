@@ -30,7 +30,7 @@ def write(tmp_path, text, name="s.yaml"):
 def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
     c = load_sweep_config(write(tmp_path, GOOD))
     assert c.output == (tmp_path / "out" / "t.h5").resolve()
-    assert c.concentrations == (0.0, 0.02, 0.04) and c.seeds == (0, 1, 2)
+    assert c.concentrations_for("RND") == (0.0, 0.02, 0.04) and c.seeds == (0, 1, 2)
     assert c.box_for("FCC") == 3 and isinstance(c.box_for("FCC"), int) and c.box_for("RND") == 6.5
     assert c.forcing.pressure_gradient == 1e4  # YAML 1.1 would read 1e4 as a string
     assert c.fluid.viscosity == 1e-3 and c.fluid.density == 1000.0 and c.d_c == 5e-3
@@ -40,7 +40,7 @@ def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
         c.jobs = 4  # frozen
     assert pickle.loads(pickle.dumps(c)) == c
     q = c.quick_version()
-    assert q.concentrations == (0.0, 0.02) and q.seeds == (0, 1) and q.box_for("FCC") == 2
+    assert q.concentrations_for("FCC") == (0.0, 0.02) and q.seeds == (0, 1) and q.box_for("FCC") == 2
     # the fingerprint follows physics settings, not the list of points nor the output
     other = load_sweep_config(write(tmp_path, GOOD.replace("seeds: 3", "seeds: 5").replace("out/t", "x"), "o.yaml"))
     assert other.physics_fingerprint("FCC") == c.physics_fingerprint("FCC")
@@ -57,6 +57,8 @@ def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
     (GOOD.replace("[0.04, 0.0, 0.02]", "[0.04, -0.1]"), "key 'concentrations[1]': must be >= 0.0"),
     (GOOD.replace("[0.04, 0.0, 0.02]", "[0.04, 0.04]"), "key 'concentrations': duplicate"),
     (GOOD.replace("[0.04, 0.0, 0.02]", "0.04"), "key 'concentrations': must be a non-empty list"),
+    (GOOD.replace("[0.04, 0.0, 0.02]", "{FCC: [0.0]}"), "key 'concentrations.RND': missing"),
+    (GOOD.replace("[0.04, 0.0, 0.02]", "{FCC: [0.0], RND: [0.5]}"), "key 'concentrations.RND[0]': must be < 0.5"),
     (GOOD.replace("seeds: 3", "seeds: 0"), "key 'seeds': must be >= 1"),
     (GOOD.replace("seeds: 3", "seeds: 2.5"), "key 'seeds': must be an integer"),
     (GOOD.replace("{FCC: 3, RND: 6.5}", "{FCC: 2.5, RND: 6.5}"), "key 'box.FCC': must be an integer"),
@@ -84,6 +86,13 @@ def test_bad_configs_give_one_line(tmp_path, text, fragment):
     assert msg.startswith(f"{p}: ") and fragment in msg and "\n" not in msg, msg
 
 
+def test_concentrations_per_skeleton(tmp_path):
+    c = load_sweep_config(write(tmp_path, GOOD.replace("[0.04, 0.0, 0.02]", "{FCC: [0.03, 0.0], RND: [0.0, 0.05, 0.1]}")))
+    assert c.concentrations_for("FCC") == (0.0, 0.03) and c.concentrations_for("RND") == (0.0, 0.05, 0.1)
+    assert len(c.points()) == 5 * 3
+    assert c.quick_version().concentrations_for("RND") == (0.0, 0.05)
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(SweepConfigError, match="cannot read the sweep config"):
         load_sweep_config(tmp_path / "none.yaml")
@@ -94,5 +103,8 @@ def test_committed_configs_are_valid(name):
     c = load_sweep_config(ROOT / "tables" / name)
     assert c.output.parent == (ROOT / "tables").resolve()
     if name != "quick_sweep.yaml":  # issue 6: >= 6 concentrations, >= 3 seeds, the four skeletons
-        assert len(c.concentrations) >= 6 and len(c.seeds) >= 3 and c.concentrations[0] == 0.0
+        for sk in c.skeletons:
+            cs = c.concentrations_for(sk)
+            assert len(cs) >= 6 and cs[0] == 0.0, sk
+        assert len(c.seeds) >= 3
         assert set(c.skeletons) == {"FCC", "FCC_star", "SC_star", "RND"}

@@ -119,6 +119,9 @@ def classify_trapped(times, positions, speed_threshold: float, window: float) ->
     x = np.asarray(positions, dtype=float)
     T = x.shape[0]
     h = max(1, int(round(window / (2.0 * dt))))
+    if 2 * h >= T:
+        raise ValueError(f"trap detection window {window:g} is not shorter than the record "
+                         f"{(T - 1) * dt:g}")
     i = np.arange(T)
     j0, j1 = np.maximum(i - h, 0), np.minimum(i + h, T - 1)
     disp = np.linalg.norm(x[j1] - x[j0], axis=2)
@@ -231,6 +234,8 @@ class TrajectoryStats:
     n_fines: float
     duration: float
     n_seeds: int = 1
+    speed_threshold: float = np.nan  # trapped-state detection actually used
+    window: float = np.nan
     free_durations: tuple = field(default=(), repr=False)
     trapped_durations: tuple = field(default=(), repr=False)
 
@@ -298,7 +303,23 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, speed_thres
                          tp.free_durations, tp.trapped_durations, v_p, v_p_se)
     return TrajectoryStats(v_w=float(v_w), v_p=v_p, v_p_se=v_p_se, lam=v_p / v_w, lam_se=v_p_se / v_w,
                            D=D, D_se=D_se, delta=D / v_w, delta_se=D_se / v_w,
-                           n_fines=float(xi.shape[1]), duration=float(times[-1] - times[0]), **trap)
+                           n_fines=float(xi.shape[1]), duration=float(times[-1] - times[0]),
+                           speed_threshold=float(speed_threshold), window=float(window), **trap)
+
+
+def statistics_from_config(times, positions, flow_dir, v_w: float, cfg, seed: int = 0) -> TrajectoryStats:
+    """trajectory_statistics with the detection settings of a sweep config (micro.sweep_config).
+
+    threshold = cfg.statistics.speed_threshold_over_vw * v_w; window = window_over_transit * d_c / v_w,
+    capped at a quarter of the record (short --quick runs); the values used are stored in the result.
+    """
+    st = cfg.statistics
+    times = np.asarray(times, dtype=float)
+    window = min(st.window_over_transit * cfg.d_c / v_w, 0.25 * (times[-1] - times[0]))
+    return trajectory_statistics(times, positions, flow_dir, v_w,
+                                 speed_threshold=st.speed_threshold_over_vw * v_w, window=window,
+                                 fit_start_fraction=st.fit_start_fraction, n_bootstrap=st.n_bootstrap,
+                                 seed=seed)
 
 
 def _mean_se(vals: Sequence[float], ses: Sequence[float]) -> tuple[float, float]:
@@ -337,7 +358,8 @@ def combine_seeds(runs: Sequence[TrajectoryStats]) -> TrajectoryStats:
     return TrajectoryStats(v_w=float(np.mean(g("v_w"))), v_p=v_p, v_p_se=v_p_se, lam=lam, lam_se=lam_se,
                            D=D, D_se=D_se, delta=delta, delta_se=delta_se,
                            n_fines=float(np.mean(g("n_fines"))), duration=float(np.mean(g("duration"))),
-                           n_seeds=int(sum(g("n_seeds"))), **trap)
+                           n_seeds=int(sum(g("n_seeds"))), speed_threshold=runs[0].speed_threshold,
+                           window=runs[0].window, **trap)
 
 
 # ----------------------------------------------------------------------------------------------

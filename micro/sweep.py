@@ -14,7 +14,11 @@ Point functions (``fn(skeleton, C, seed, config) -> dict``, imported lazily):
 Each result dict must hold ``kappa_over_d2``, ``n_fines``, ``n_coarse`` and ``porosity_clean``
 (or ``porosity``, the fluid fraction with fines); optional ``box`` (description), ``timings``.
 A transport result must also hold ``stats`` (micro.statistics.TrajectoryStats or its ``to_dict()``,
-SI units), and may hold ``duration_over_transit`` and ``n_retriangulations``.
+SI units; ``micro.statistics.statistics_from_config(times, positions, flow_dir, v_w, config, seed)``
+applies the config's detection settings), and may hold ``duration_over_transit`` and
+``n_retriangulations``.  Config fields for the DEM: ``contact.stiffness`` [N/m], ``contact.damping``,
+``run.duration_over_transit`` (transit time d_c/|v_w|), ``run.dt_safety``, ``fines.density``,
+``fluid.density``, ``"gravity" in config.effects``, ``"trapping" in config.effects``.
 
 Aggregation policy:
   * kappa, porosity: mean over the seeds that succeeded; standard error std/sqrt(n) (ddof 1) for

@@ -10,7 +10,8 @@ import pytest
 
 from micro.statistics import (TrajectoryStats, advective_velocity, along_flow, classify_trapped,
                               combine_seeds, dispersion_coefficient, exponential_rate_mle,
-                              ks_exponential, simulate_telegraph, telegraph_expectations,
+                              ks_exponential, simulate_telegraph, statistics_from_config,
+                              telegraph_expectations,
                               trajectory_statistics, trapping_periods)
 
 E = np.array([0.0, 0.6, 0.8])  # flow direction not along an axis on purpose
@@ -143,6 +144,23 @@ def test_building_blocks_closed_forms():
     assert tr[:, 0].all() and not tr[:, 1].any()
     with pytest.raises(ValueError):
         classify_trapped(np.r_[0, 1, 3.0], y[:3], 0.5, 0.4)
+
+
+def test_statistics_from_config_uses_the_config_scales():
+    from types import SimpleNamespace
+    from micro.sweep_config import Statistics
+    cfg = SimpleNamespace(d_c=5e-3, statistics=Statistics(speed_threshold_over_vw=0.25, window_over_transit=4.0,
+                                                          n_bootstrap=20))
+    times = np.arange(0, 100.0 + 1e-9, 0.1)
+    x = simulate_telegraph(20, times, v=1e-3, D0=1e-10, tau_f=np.inf, tau_t=0.0, seed=1)
+    st = statistics_from_config(times, x, (1, 0, 0), 2e-3, cfg, seed=0)
+    assert st.speed_threshold == pytest.approx(5e-4) and st.window == pytest.approx(4 * 5e-3 / 2e-3)
+    assert st.n_trap_events == 0 and st.lam == pytest.approx(0.5, rel=1e-3)
+    # a record shorter than the window: capped at a quarter of the record, and said so
+    st2 = statistics_from_config(times[:51], x[:51], (1, 0, 0), 2e-3, cfg)
+    assert st2.window == pytest.approx(1.25)
+    with pytest.raises(ValueError, match="not shorter than the record"):
+        classify_trapped(times[:11], x[:11], 1e-4, 5.0)
 
 
 def test_stats_json_round_trip(trapped_run):

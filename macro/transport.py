@@ -193,9 +193,9 @@ class FinesTransport:
             self._dL = self._new_dg0("delta_L")
             self._dT = self._new_dg0("delta_T") if self.transverse_dispersion else None
         if self.trapping:
-            self._lf = np.zeros(0)
             self._kf = self._new_dg0("k_f")
             self._kt = self._new_dg0("k_t")
+            self._lengths_tmp = self._new_dg0("length")
         c, w = ufl.TrialFunction(V), ufl.TestFunction(V)
         n = ufl.FacetNormal(mesh)
         r = self._r
@@ -279,7 +279,7 @@ class FinesTransport:
             if self._dT is not None:
                 self._assign(self._dT, delta_T)
         if self.trapping:
-            tmp = self._new_dg0("l")
+            tmp = self._lengths_tmp
             self._assign(tmp, l_f)
             lf = tmp.x.array.copy()
             self._assign(tmp, l_t)
@@ -445,9 +445,9 @@ class FinesTransport:
             rate_t = exch if g is None else exch + g
             if g is not None:
                 source += float(m @ g)
-        outflow = self._outflow_vec.dot(c)
+        outflow = self._outflow_vec.dot(c)  # PETSc dot: already summed over ranks
         outs = {name: vec.dot(c) for name, vec in self._out_vecs.items()}
-        return rate_c, rate_t, b.sum(), outflow, source, outs
+        return rate_c, rate_t, float(b.sum()), outflow, source, outs  # inflow and source: this rank only
 
     def step(self, dt: float) -> StepInfo:
         """Advance Cf (and Ct) by dt with the chosen time scheme; updates cumulative budgets."""
@@ -513,7 +513,7 @@ class FinesTransport:
         source = factor * sum(wj * r[4] for wj, r in zip(weights, stage_rates))
         outs = {name: factor * sum(wj * r[5][name] for wj, r in zip(weights, stage_rates))
                 for name in self._out_vecs}
-        inflow, outflow, source = (comm.allreduce(x, op=MPI.SUM) for x in (inflow, outflow, source))
+        inflow, source = (comm.allreduce(x, op=MPI.SUM) for x in (inflow, source))
         self.t = t0 + dt
         self.cumulative_inflow += inflow
         self.cumulative_outflow += outflow
@@ -529,6 +529,19 @@ class FinesTransport:
             ct_min=None if ct is None else comm.allreduce(float(ct.min()), op=MPI.MIN),
             ct_max=None if ct is None else comm.allreduce(float(ct.max()), op=MPI.MAX),
             inflow=inflow, outflow=outflow, source=source, outflow_by_boundary=outs)
+
+    def checkpoint(self) -> dict:
+        """Copy of the state (fields, time, cumulative budgets) for retrying a step or a coupling iteration."""
+        return {"Cf": self.Cf.x.array.copy(), "Ct": None if self.Ct is None else self.Ct.x.array.copy(),
+                "t": self.t, "budgets": (self.cumulative_inflow, self.cumulative_outflow, self.cumulative_source)}
+
+    def restore(self, checkpoint: dict) -> None:
+        """Return to a checkpoint (the cost counters keep counting)."""
+        self.Cf.x.array[:] = checkpoint["Cf"]
+        if self.Ct is not None:
+            self.Ct.x.array[:] = checkpoint["Ct"]
+        self.t = checkpoint["t"]
+        self.cumulative_inflow, self.cumulative_outflow, self.cumulative_source = checkpoint["budgets"]
 
     def balance_error(self, initial_mass: float) -> float:
         """(free + trapped) - initial - inflow + outflow - source [m^3]: zero to round-off for these schemes."""

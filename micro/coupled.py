@@ -1,0 +1,569 @@
+"""Fully coupled DEM-PFV: fines moving through the PFV flow of a periodic packing.
+
+Coupling (DESIGN 3).  Every step the void volume rate of each pore (tetrahedron of the periodic
+power triangulation) is computed from the velocities of the fines at its vertices,
+
+    dV_void/dt = sum_k (dV_tet/dx_k - sum_l r_l^3 / 3 dOmega_l/dx_k) . v_k,
+
+with the solid angles Omega_l of the tetrahedron at its vertices (Van Oosterom-Strackee formula,
+differentiated analytically) and v_k = 0 for the fixed coarse spheres.  Since the tetrahedra tile
+the box and the solid angles around every sphere sum to 4 pi, the rates sum to zero (up to
+rounding), as the singular periodic pressure system requires.  The rates enter the mass balance of
+the flow system, whose factorisation is reused while the triangulation stays valid; drag on the
+fines emerges from the pressure field; the PFV forces act on the fines every step.
+
+Validity of a reused triangulation (checked every ``check_every`` steps, O(cells)): every cell keeps
+its orientation (no inverted tetrahedron) and is locally regular (no vertex of a neighbour cell has
+negative power distance to the cell's orthosphere); local regularity everywhere implies the
+triangulation is still the regular one.  The triangulation is rebuilt when either fails or after
+``retriangulate_every`` steps; the counts are reported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from micro.dem import ContactLaw, Dem, drift, kick, zero_frozen
+
+
+# ------------------------------------------------------------------------------ tet geometry
+@njit(cache=True)
+def _solid_angle_grad(a, b, c, grad):
+    """Solid angle of the trihedron spanned by edge vectors a, b, c (Van Oosterom-Strackee,
+    tan(Omega/2) = |a.(b x c)| / (abc + (a.b)c + (a.c)b + (b.c)a)); its gradients with respect to
+    a, b, c are written to the rows of ``grad`` (3,3)."""
+    return _solid_angle_grad_s(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], grad)
+
+
+@njit(cache=True, inline="always")
+def _solid_angle_grad_s(a0, a1, a2, b0, b1, b2, c0, c1, c2, grad):
+    """Scalar-argument version of :func:`_solid_angle_grad`."""
+    la = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    lb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    lc = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    bxc0 = b1 * c2 - b2 * c1
+    bxc1 = b2 * c0 - b0 * c2
+    bxc2 = b0 * c1 - b1 * c0
+    cxa0 = c1 * a2 - c2 * a1
+    cxa1 = c2 * a0 - c0 * a2
+    cxa2 = c0 * a1 - c1 * a0
+    axb0 = a1 * b2 - a2 * b1
+    axb1 = a2 * b0 - a0 * b2
+    axb2 = a0 * b1 - a1 * b0
+    N = a0 * bxc0 + a1 * bxc1 + a2 * bxc2
+    s = 1.0 if N >= 0.0 else -1.0
+    absN = s * N
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    ac = a0 * c0 + a1 * c1 + a2 * c2
+    bc = b0 * c0 + b1 * c1 + b2 * c2
+    D = la * lb * lc + ab * lc + ac * lb + bc * la
+    omega = 2.0 * math.atan2(absN, D)
+    w = 2.0 / (absN * absN + D * D)
+    wD = w * D * s
+    wN = w * absN
+    fa = (lb * lc + bc) / la
+    fb = (la * lc + ac) / lb
+    fc = (la * lb + ab) / lc
+    # dD/da = a (lb lc + b.c)/la + b lc + c lb, cyclic
+    grad[0, 0] = wD * bxc0 - wN * (a0 * fa + b0 * lc + c0 * lb)
+    grad[0, 1] = wD * bxc1 - wN * (a1 * fa + b1 * lc + c1 * lb)
+    grad[0, 2] = wD * bxc2 - wN * (a2 * fa + b2 * lc + c2 * lb)
+    grad[1, 0] = wD * cxa0 - wN * (b0 * fb + a0 * lc + c0 * la)
+    grad[1, 1] = wD * cxa1 - wN * (b1 * fb + a1 * lc + c1 * la)
+    grad[1, 2] = wD * cxa2 - wN * (b2 * fb + a2 * lc + c2 * la)
+    grad[2, 0] = wD * axb0 - wN * (c0 * fc + a0 * lb + b0 * la)
+    grad[2, 1] = wD * axb1 - wN * (c1 * fc + a1 * lb + b1 * la)
+    grad[2, 2] = wD * axb2 - wN * (c2 * fc + a2 * lb + b2 * la)
+    return omega
+
+
+@njit(cache=True)
+def _void_volume_grad_into(x, r, g, e, sg):
+    """Void volume of tet x (4,3), radii r (4,); gradient into g (4,3); e (3,3), sg (3,3) scratch."""
+    for d in range(3):
+        e[0, d] = x[1, d] - x[0, d]
+        e[1, d] = x[2, d] - x[0, d]
+        e[2, d] = x[3, d] - x[0, d]
+    c0 = e[1, 1] * e[2, 2] - e[1, 2] * e[2, 1]
+    c1 = e[1, 2] * e[2, 0] - e[1, 0] * e[2, 2]
+    c2 = e[1, 0] * e[2, 1] - e[1, 1] * e[2, 0]
+    vol6 = e[0, 0] * c0 + e[0, 1] * c1 + e[0, 2] * c2
+    s = (1.0 if vol6 >= 0.0 else -1.0) / 6.0
+    v = s * vol6
+    # d|V|/dx_1 = s (e2 x e3), d|V|/dx_2 = s (e3 x e1), d|V|/dx_3 = s (e1 x e2), x_0: minus the sum
+    g[1, 0] = s * c0
+    g[1, 1] = s * c1
+    g[1, 2] = s * c2
+    g[2, 0] = s * (e[2, 1] * e[0, 2] - e[2, 2] * e[0, 1])
+    g[2, 1] = s * (e[2, 2] * e[0, 0] - e[2, 0] * e[0, 2])
+    g[2, 2] = s * (e[2, 0] * e[0, 1] - e[2, 1] * e[0, 0])
+    g[3, 0] = s * (e[0, 1] * e[1, 2] - e[0, 2] * e[1, 1])
+    g[3, 1] = s * (e[0, 2] * e[1, 0] - e[0, 0] * e[1, 2])
+    g[3, 2] = s * (e[0, 0] * e[1, 1] - e[0, 1] * e[1, 0])
+    for d in range(3):
+        g[0, d] = -(g[1, d] + g[2, d] + g[3, d])
+    for k in range(4):
+        f = r[k] * r[k] * r[k] / 3.0
+        if f == 0.0:
+            continue
+        i1 = (k + 1) & 3
+        i2 = (k + 2) & 3
+        i3 = (k + 3) & 3
+        om = _solid_angle_grad_s(x[i1, 0] - x[k, 0], x[i1, 1] - x[k, 1], x[i1, 2] - x[k, 2],
+                                 x[i2, 0] - x[k, 0], x[i2, 1] - x[k, 1], x[i2, 2] - x[k, 2],
+                                 x[i3, 0] - x[k, 0], x[i3, 1] - x[k, 1], x[i3, 2] - x[k, 2], sg)
+        v -= f * om
+        for d in range(3):
+            g[i1, d] -= f * sg[0, d]
+            g[i2, d] -= f * sg[1, d]
+            g[i3, d] -= f * sg[2, d]
+            g[k, d] += f * (sg[0, d] + sg[1, d] + sg[2, d])
+    return v
+
+
+@njit(cache=True)
+def tet_void_volume_and_grad(x, r):
+    """Void volume |V_tet| - sum_k Omega_k r_k^3 / 3 of a tet with vertices x (4,3), radii r (4,)
+    and its gradient (4,3) with respect to the vertex positions."""
+    g = np.zeros((4, 3))
+    v = _void_volume_grad_into(x, r, g, np.empty((3, 3)), np.empty((3, 3)))
+    return v, g
+
+
+@njit(cache=True)
+def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
+    """dV_void/dt of every cell into ``out`` (M,); cells without a moving vertex get 0.
+
+    ``xall`` (N,3): current positions of all spheres, continuous since the triangulation was built
+    (vertex k of cell t is at ``xall[tets[t,k]] + shifts[t,k] * box``); ``vel_all`` (N,3);
+    ``moving`` (N,) bool.
+    """
+    M = tets.shape[0]
+    x = np.empty((4, 3))
+    r = np.empty(4)
+    g = np.empty((4, 3))
+    e = np.empty((3, 3))
+    sg = np.empty((3, 3))
+    for t in range(M):
+        any_moving = False
+        for k in range(4):
+            if moving[tets[t, k]]:
+                any_moving = True
+        if not any_moving:
+            out[t] = 0.0
+            continue
+        for k in range(4):
+            i = tets[t, k]
+            r[k] = rall[i]
+            for d in range(3):
+                x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        _void_volume_grad_into(x, r, g, e, sg)
+        acc = 0.0
+        for k in range(4):
+            i = tets[t, k]
+            if moving[i]:
+                acc += g[k, 0] * vel_all[i, 0] + g[k, 1] * vel_all[i, 1] + g[k, 2] * vel_all[i, 2]
+        out[t] = acc
+    return out
+
+
+@njit(cache=True)
+def void_volumes(tets, shifts, xall, rall, box, out):
+    """Void volume of every cell into ``out`` (M,) (same definition as :func:`void_volume_rates`)."""
+    x = np.empty((4, 3))
+    r = np.empty(4)
+    g = np.empty((4, 3))
+    e = np.empty((3, 3))
+    sg = np.empty((3, 3))
+    for t in range(tets.shape[0]):
+        for k in range(4):
+            i = tets[t, k]
+            r[k] = rall[i]
+            for d in range(3):
+                x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        out[t] = _void_volume_grad_into(x, r, g, e, sg)
+    return out
+
+
+@njit(cache=True)
+def opposite_vertices(tets, shifts, neighbors, neighbor_shift):
+    """For cell t and face k (opposite local vertex k), the vertex of the neighbour cell across that
+    face, as sphere index ``opp[t,k]`` and integer shift ``opp_shift[t,k]`` in the frame of cell t
+    (the neighbour's image is translated by ``neighbor_shift[t,k]``).  -1 where not found."""
+    M = tets.shape[0]
+    opp = np.full((M, 4), -1, dtype=np.int64)
+    opp_shift = np.zeros((M, 4, 3), dtype=np.int64)
+    for t in range(M):
+        for k in range(4):
+            u = neighbors[t, k]
+            if u < 0:
+                continue
+            for m in range(4):
+                sx = shifts[u, m, 0] + neighbor_shift[t, k, 0]
+                sy = shifts[u, m, 1] + neighbor_shift[t, k, 1]
+                sz = shifts[u, m, 2] + neighbor_shift[t, k, 2]
+                on_face = False
+                for j in range(4):
+                    if (j != k and tets[t, j] == tets[u, m] and shifts[t, j, 0] == sx
+                            and shifts[t, j, 1] == sy and shifts[t, j, 2] == sz):
+                        on_face = True
+                        break
+                if not on_face:
+                    opp[t, k] = tets[u, m]
+                    opp_shift[t, k, 0] = sx
+                    opp_shift[t, k, 1] = sy
+                    opp_shift[t, k, 2] = sz
+                    break
+    return opp, opp_shift
+
+
+@njit(cache=True)
+def check_triangulation(tets, shifts, opp, opp_shift, xall, rall, box, moving, tol):
+    """Count inverted cells (non-positive signed volume; the triangulation's cells are positively
+    oriented) and locally non-regular faces (power distance of the neighbour's opposite vertex to
+    the cell's orthosphere below ``-tol`` [m^2]).  Cells whose vertices and opposite vertices are
+    all fixed are skipped (they cannot change).  Returns (n_inverted, n_nonregular)."""
+    M = tets.shape[0]
+    x = np.empty((4, 3))
+    n_inv = 0
+    n_nonreg = 0
+    for t in range(M):
+        mv = False
+        for k in range(4):
+            if moving[tets[t, k]]:
+                mv = True
+            if opp[t, k] >= 0 and moving[opp[t, k]]:
+                mv = True
+        if not mv:
+            continue
+        for k in range(4):
+            i = tets[t, k]
+            for d in range(3):
+                x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        # edges from vertex 0 (rows of the 3x3 system 2 e_i . (c - x0) = |e_i|^2 - (w_i - w_0))
+        a00 = x[1, 0] - x[0, 0]
+        a01 = x[1, 1] - x[0, 1]
+        a02 = x[1, 2] - x[0, 2]
+        a10 = x[2, 0] - x[0, 0]
+        a11 = x[2, 1] - x[0, 1]
+        a12 = x[2, 2] - x[0, 2]
+        a20 = x[3, 0] - x[0, 0]
+        a21 = x[3, 1] - x[0, 1]
+        a22 = x[3, 2] - x[0, 2]
+        m0 = a11 * a22 - a12 * a21
+        m1 = a12 * a20 - a10 * a22
+        m2 = a10 * a21 - a11 * a20
+        det = a00 * m0 + a01 * m1 + a02 * m2  # 6 x signed volume
+        if det <= 0.0:
+            n_inv += 1
+            continue
+        w0 = rall[tets[t, 0]] ** 2
+        b0 = 0.5 * (a00 * a00 + a01 * a01 + a02 * a02 - (rall[tets[t, 1]] ** 2 - w0))
+        b1 = 0.5 * (a10 * a10 + a11 * a11 + a12 * a12 - (rall[tets[t, 2]] ** 2 - w0))
+        b2 = 0.5 * (a20 * a20 + a21 * a21 + a22 * a22 - (rall[tets[t, 3]] ** 2 - w0))
+        # y = A^-1 b via the adjugate (rows of A are the edges)
+        y0 = (b0 * m0 + b1 * (a02 * a21 - a01 * a22) + b2 * (a01 * a12 - a02 * a11)) / det
+        y1 = (b0 * m1 + b1 * (a00 * a22 - a02 * a20) + b2 * (a02 * a10 - a00 * a12)) / det
+        y2 = (b0 * m2 + b1 * (a01 * a20 - a00 * a21) + b2 * (a00 * a11 - a01 * a10)) / det
+        W = y0 * y0 + y1 * y1 + y2 * y2 - w0  # orthosphere weight, centre c = x0 + y
+        for k in range(4):
+            q = opp[t, k]
+            if q < 0:
+                continue
+            d0 = xall[q, 0] + opp_shift[t, k, 0] * box[0] - x[0, 0] - y0
+            d1 = xall[q, 1] + opp_shift[t, k, 1] * box[1] - x[0, 1] - y1
+            d2 = xall[q, 2] + opp_shift[t, k, 2] * box[2] - x[0, 2] - y2
+            pw = d0 * d0 + d1 * d1 + d2 * d2 - rall[q] ** 2 - W
+            if pw < -tol:
+                n_nonreg += 1
+    return n_inv, n_nonreg
+
+
+@njit(cache=True)
+def orientation_signs(tets, shifts, xall, box):
+    """Sign (+1/-1) of the signed volume of every cell."""
+    M = tets.shape[0]
+    out = np.empty(M)
+    for t in range(M):
+        x0 = xall[tets[t, 0]] + shifts[t, 0] * box
+        e1 = xall[tets[t, 1]] + shifts[t, 1] * box - x0
+        e2 = xall[tets[t, 2]] + shifts[t, 2] * box - x0
+        e3 = xall[tets[t, 3]] + shifts[t, 3] * box - x0
+        vol6 = (e1[0] * (e2[1] * e3[2] - e2[2] * e3[1]) - e1[1] * (e2[0] * e3[2] - e2[2] * e3[0])
+                + e1[2] * (e2[0] * e3[1] - e2[1] * e3[0]))
+        out[t] = 1.0 if vol6 >= 0.0 else -1.0
+    return out
+
+
+@njit(cache=True)
+def _continuous_positions(xall, n_coarse, pos_build, upos, upos_build, vel, vel_all):
+    """xall[nc:] = positions continuous since the build; vel_all[nc:] = fine velocities."""
+    for i in range(upos.shape[0]):
+        for d in range(3):
+            xall[n_coarse + i, d] = pos_build[i, d] + (upos[i, d] - upos_build[i, d])
+            vel_all[n_coarse + i, d] = vel[i, d]
+
+
+def total_external(fluid, body, has_body, ext):
+    """ext = fluid (+ body) forces, in place."""
+    if has_body:
+        np.add(fluid, body, out=ext)
+    else:
+        np.copyto(ext, fluid)
+
+
+@njit(cache=True)
+def _max_displacement(upos, upos_build):
+    m = 0.0
+    for i in range(upos.shape[0]):
+        d2 = 0.0
+        for d in range(3):
+            d2 += (upos[i, d] - upos_build[i, d]) ** 2
+        if d2 > m:
+            m = d2
+    return math.sqrt(m)
+
+
+# ------------------------------------------------------------------------------ driver
+@dataclass
+class CoupledResult:
+    """Output of :func:`run_coupled` (SI units).
+
+    ``times`` (T,), ``positions`` (T,F,3) unwrapped fine centres, ``velocities`` (T,F,3),
+    ``q`` (T,3) Darcy velocity of the flow solution at each sample, ``q_mean`` (3,) its mean over
+    every step, ``porosity`` fluid fraction (with fines), ``flow_dir`` unit vector of -grad p,
+    ``fluid_forces`` (T,F,3) when recorded, ``counts`` (steps, solves, retriangulations and why,
+    contacts), ``timings`` [s] per stage, ``dt`` and ``dt_crit``.
+    """
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    q: np.ndarray
+    q_mean: np.ndarray
+    porosity: float
+    porosity_clean: float
+    flow_dir: np.ndarray
+    grad_p: np.ndarray
+    dt: float
+    dt_crit: float
+    counts: dict
+    timings: dict
+    fluid_forces: np.ndarray | None = None
+    n_coarse: int = 0
+    seed: int = 0
+
+    def permeability(self, viscosity: float) -> float:
+        """kappa = mu |q_mean| / |grad p| [m^2] (mean over the run)."""
+        return float(viscosity * np.linalg.norm(self.q_mean) / np.linalg.norm(self.grad_p))
+
+
+def gradient_vector(pressure_gradient) -> np.ndarray:
+    """Macroscopic pressure gradient vector [Pa/m]: a scalar G means flow along +x (grad p = -G e_x)."""
+    g = np.asarray(pressure_gradient, dtype=np.float64)
+    if g.ndim == 0:
+        return np.array([-float(g), 0.0, 0.0])
+    if g.shape != (3,):
+        raise ValueError(f"pressure_gradient must be a scalar or a 3-vector, got shape {g.shape}")
+    return g.copy()
+
+
+class _Flow:
+    """Current triangulation + factorised flow system + validity tables."""
+
+    def __init__(self, centers, radii, box, viscosity, solver, moving):
+        from micro.pfv_flow import FlowSystem
+        from micro.triangulation import periodic_power_triangulation
+
+        t0 = time.perf_counter()
+        self.tri = periodic_power_triangulation(centers, radii, box)
+        t1 = time.perf_counter()
+        self.system = FlowSystem(self.tri, viscosity, solver=solver)
+        t2 = time.perf_counter()
+        self.opp, self.opp_shift = opposite_vertices(self.tri.tets, self.tri.shifts,
+                                                     self.tri.neighbors, self.tri.neighbor_shift)
+        self.dvdt = np.zeros(self.tri.n_cells)
+        self.n_faces_checked = int(np.count_nonzero(moving[self.tri.tets].any(axis=1))) * 4
+        self.t_tri = t1 - t0
+        self.t_flow = time.perf_counter() - t1
+        self.t_factor = t2 - t1
+
+
+def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density: float,
+                pressure_gradient, stiffness: float, damping: float = 0.0, gravity=None,
+                dt_safety: float = 0.2, duration: float, sample_every: float, seed: int = 0,
+                retriangulate_every: int | None = None, check_every: int = 1,
+                nonregular_tolerance: float = 0.0, max_displacement: float | None = None,
+                frozen=None, coupling: bool = True, record_forces: bool = False,
+                solver: str = "auto", dt: float | None = None, volume_rate: str = "void",
+                progress=None) -> CoupledResult:
+    """Coupled DEM-PFV run of the fines of ``packing`` (micro.packing.Packing; coarse spheres fixed).
+
+    Physics: ``viscosity`` [Pa s]; ``pressure_gradient`` [Pa/m] (scalar: magnitude, flow along +x;
+    or the gradient vector); fines of ``fine_density`` [kg/m^3]; contacts of normal ``stiffness``
+    [N/m] and ``damping`` ratio [-]; ``gravity`` (3,) [m/s^2] or None: buoyant weight
+    (rho_f - rho_w) V g (the PFV pressure is the excess over hydrostatic).
+    Time: dt = ``dt_safety`` x dt_crit (micro.dem) unless ``dt`` is given; ``duration`` [s];
+    samples every ``sample_every`` [s] (rounded to whole steps), the first at t = 0.
+    Triangulation policy: rebuilt when a cell inverts, when more than ``nonregular_tolerance`` of
+    the faces touching fines lose local regularity (checked every ``check_every`` steps), when a
+    fine moved more than ``max_displacement`` [m] since the build, or every ``retriangulate_every``
+    steps.  ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors,
+    the fluid volume the mass balance is about) or "tet" (rate of the tetrahedron volume only, as
+    YADE's FlowEngine does).  ``frozen``: indices of fines held fixed.  ``coupling=False``: no fluid (dry DEM, for
+    tests and benchmarks).  ``seed`` is recorded (the run itself is deterministic).
+    """
+    t_start = time.perf_counter()
+    nc = int(packing.n_coarse)
+    box = np.asarray(packing.box, dtype=np.float64)
+    centers = np.asarray(packing.centers, dtype=np.float64)
+    radii = np.asarray(packing.radii, dtype=np.float64)
+    F = packing.n - nc
+    if F < 1:
+        raise ValueError("run_coupled: the packing has no fines")
+    if duration <= 0 or sample_every <= 0:
+        raise ValueError("run_coupled: duration and sample_every must be > 0")
+    G = gradient_vector(pressure_gradient)
+    if volume_rate not in ("void", "tet"):
+        raise ValueError(f"run_coupled: volume_rate must be 'void' or 'tet', got {volume_rate!r}")
+    rate_radii = radii if volume_rate == "void" else np.zeros_like(radii)
+    vf = 4.0 / 3.0 * np.pi * radii[nc:] ** 3
+    body = None
+    if gravity is not None and np.any(np.asarray(gravity) != 0):
+        body = (fine_density - fluid_density) * vf[:, None] * np.asarray(gravity, dtype=float)[None, :]
+    dem = Dem(centers[nc:], radii[nc:], centers[:nc], radii[:nc], box, fine_density,
+              ContactLaw(stiffness, damping), body_force=body)
+    if frozen is not None:
+        dem.freeze(np.asarray(frozen))
+    dt_crit = dem.critical_time_step()
+    if dt is None:
+        dt = dt_safety * dt_crit
+    n_steps = int(math.ceil(duration / dt - 1e-9))
+    stride = max(1, int(round(sample_every / dt)))
+    n_samples = n_steps // stride + 1
+    times = np.arange(n_samples) * stride * dt
+    P = np.empty((n_samples, F, 3))
+    V = np.empty((n_samples, F, 3))
+    Q = np.zeros((n_samples, 3))
+    FF = np.empty((n_samples, F, 3)) if record_forces else None
+    moving = np.zeros(packing.n, dtype=np.bool_)
+    moving[nc:] = True
+    if frozen is not None:
+        moving[nc + np.asarray(frozen)] = False
+    xall = np.empty((packing.n, 3))
+    xall[:nc] = dem.cpos
+    vel_all = np.zeros((packing.n, 3))
+    ext = np.zeros((F, 3))
+    fluid = np.zeros((F, 3))
+    counts = dict(steps=0, solves=0, retriangulations=0, retri_inverted=0, retri_nonregular=0,
+                  retri_displacement=0, retri_interval=0, nonregular_seen=0, max_contacts=0)
+    tm = dict(contacts=0.0, triangulation=0.0, flow_setup=0.0, check=0.0, volume_rate=0.0,
+              solve=0.0, forces=0.0, integration=0.0)
+    tol = 1e-8 * float(2.0 * radii.max()) ** 2  # power-distance tolerance [m^2], >> lattice perturbation
+    q_sum = np.zeros(3)
+    flow = None
+    pos_build = dem.pos.copy()
+    upos_build = dem.upos.copy()
+
+    def rebuild():
+        nonlocal flow, pos_build, upos_build
+        xall[nc:] = dem.pos
+        flow = _Flow(xall, radii, box, viscosity, solver, moving)
+        pos_build = dem.pos.copy()
+        upos_build = dem.upos.copy()
+        counts["retriangulations"] += 1
+        tm["triangulation"] += flow.t_tri
+        tm["flow_setup"] += flow.t_flow
+
+    def fluid_forces():
+        t0 = time.perf_counter()
+        _continuous_positions(xall, nc, pos_build, dem.upos, upos_build, dem.vel, vel_all)
+        void_volume_rates(flow.tri.tets, flow.tri.shifts, xall, rate_radii, box, vel_all, moving,
+                          flow.dvdt)
+        t1 = time.perf_counter()
+        sol = flow.system.solve(G, flow.dvdt)
+        t2 = time.perf_counter()
+        f = flow.system.sphere_forces(sol)
+        fluid[:] = f[nc:]
+        t3 = time.perf_counter()
+        tm["volume_rate"] += t1 - t0
+        tm["solve"] += t2 - t1
+        tm["forces"] += t3 - t2
+        counts["solves"] += 1
+        return sol
+
+    sol = None
+    if coupling:
+        rebuild()
+        sol = fluid_forces()
+    half = 0.5 * dt
+
+    def sample(s):
+        P[s] = dem.upos
+        V[s] = dem.vel
+        if sol is not None:
+            Q[s] = sol.q
+        if FF is not None:
+            FF[s] = fluid
+
+    has_ext = coupling or dem.has_body
+    sample(0)
+    since_build = 0
+    for step in range(1, n_steps + 1):
+        t0 = time.perf_counter()
+        total_external(fluid, dem.body, dem.has_body, ext)
+        kick(dem.vel, dem.force, ext, has_ext, dem.inv_mass, half)
+        if dem.has_frozen:
+            zero_frozen(dem.vel, dem.frozen)
+        drift(dem.pos, dem.upos, dem.vel, dt, box, dem.frozen, dem.has_frozen)
+        t1 = time.perf_counter()
+        nct = dem.init_forces()
+        counts["max_contacts"] = max(counts["max_contacts"], nct)
+        t2 = time.perf_counter()
+        tm["integration"] += t1 - t0
+        tm["contacts"] += t2 - t1
+        if coupling:
+            since_build += 1
+            why = None
+            if retriangulate_every is not None and since_build >= retriangulate_every:
+                why = "retri_interval"
+            elif max_displacement is not None and _max_displacement(dem.upos, upos_build) > max_displacement:
+                why = "retri_displacement"
+            elif step % check_every == 0:
+                tc = time.perf_counter()
+                _continuous_positions(xall, nc, pos_build, dem.upos, upos_build, dem.vel, vel_all)
+                n_inv, n_nonreg = check_triangulation(flow.tri.tets, flow.tri.shifts, flow.opp,
+                                                      flow.opp_shift, xall, radii, box, moving, tol)
+                tm["check"] += time.perf_counter() - tc
+                counts["nonregular_seen"] = max(counts["nonregular_seen"], n_nonreg)
+                if n_inv > 0:
+                    why = "retri_inverted"
+                elif n_nonreg > nonregular_tolerance * max(flow.n_faces_checked, 1):
+                    why = "retri_nonregular"
+            if why is not None:
+                counts[why] += 1
+                rebuild()
+                since_build = 0
+            sol = fluid_forces()
+            q_sum += sol.q
+        t3 = time.perf_counter()
+        total_external(fluid, dem.body, dem.has_body, ext)
+        kick(dem.vel, dem.force, ext, has_ext, dem.inv_mass, half)
+        if dem.has_frozen:
+            zero_frozen(dem.vel, dem.frozen)
+        tm["integration"] += time.perf_counter() - t3
+        counts["steps"] = step
+        if step % stride == 0:
+            sample(step // stride)
+        if progress is not None and step % 1000 == 0:
+            progress(step, n_steps)
+    tm["total"] = time.perf_counter() - t_start
+    q_mean = q_sum / max(n_steps, 1) if coupling else np.zeros(3)
+    flow_dir = -G / np.linalg.norm(G) if np.linalg.norm(G) > 0 else np.array([1.0, 0.0, 0.0])
+    return CoupledResult(times=times, positions=P, velocities=V, q=Q, q_mean=q_mean,
+                         porosity=float(packing.porosity), porosity_clean=float(packing.porosity_clean),
+                         flow_dir=flow_dir, grad_p=G, dt=float(dt), dt_crit=float(dt_crit),
+                         counts=counts, timings=tm, fluid_forces=FF, n_coarse=nc, seed=int(seed))

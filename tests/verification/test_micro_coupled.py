@@ -1,0 +1,182 @@
+"""Verification of the coupled DEM-PFV (micro/coupled.py) on small periodic packings."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from micro import coupled as cp
+from micro import packing, pfv_flow, triangulation
+
+D_C = 5e-3
+R_F = D_C / 16
+MU = 1e-3
+
+
+def sc_with_fine(fine_xyz, enlargement=0.04, viscosity_ok=True):
+    """Perfect (enlarged) simple-cubic 2x2x2 skeleton plus the given fines (coordinates / a)."""
+    sk = packing.make_skeleton("SC_star", D_C, 2, seed=1, enlargement=enlargement, displacement=0.0)
+    a = sk.box[0] / 2
+    fines = np.atleast_2d(fine_xyz) * a
+    return packing.Packing(np.vstack([sk.centers, fines]), np.append(sk.radii, np.full(len(fines), R_F)),
+                           sk.box, sk.n_coarse, "SC_star"), a
+
+
+@pytest.fixture(scope="module")
+def fcc_fines():
+    sk = packing.make_skeleton("FCC_star", D_C, 1, seed=3)
+    return packing.insert_fines(sk, 0.04, D_C / 8, seed=4)
+
+
+def base_kw(**kw):
+    d = dict(viscosity=MU, fluid_density=1000.0, fine_density=2650.0, pressure_gradient=1e4,
+             stiffness=1e3, damping=0.1, dt_safety=0.2, duration=2e-4, sample_every=5e-5)
+    d.update(kw)
+    return d
+
+
+# ------------------------------------------------------------------------------ pore volume rates
+def test_void_volume_rate_is_exact_derivative_and_conservative(fcc_fines):
+    """dV_void/dt of every cell equals the central finite difference of the void volumes along
+    the velocity field (error O(h^2): below 1e-7 of the largest rate), the void volumes add up
+    to the fluid volume of the box, and the rates sum to zero (box volume and sphere volumes are
+    fixed) to rounding, 1e-12 of sum |rate|."""
+    pk = fcc_fines
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[pk.n_coarse:] = True
+    vel = np.zeros((pk.n, 3))
+    vel[pk.n_coarse:] = np.random.default_rng(0).normal(size=(pk.n_fines, 3))
+    rate = np.zeros(tri.n_cells)
+    cp.void_volume_rates(tri.tets, tri.shifts, pk.centers, pk.radii, pk.box, vel, moving, rate)
+    vv = np.zeros(tri.n_cells)
+    cp.void_volumes(tri.tets, tri.shifts, pk.centers, pk.radii, pk.box, vv)
+    assert np.isclose(vv.sum(), pk.porosity * pk.volume, rtol=1e-12)
+    h = 1e-9
+    vp = np.zeros(tri.n_cells)
+    vm = np.zeros(tri.n_cells)
+    cp.void_volumes(tri.tets, tri.shifts, pk.centers + h * vel, pk.radii, pk.box, vp)
+    cp.void_volumes(tri.tets, tri.shifts, pk.centers - h * vel, pk.radii, pk.box, vm)
+    fd = (vp - vm) / (2 * h)
+    # FD rounding: eps * V / h ~ 1e-16 * 1e-9 / 1e-9 ~ 1e-16 m^3/s; rates are ~1e-6
+    assert np.abs(fd - rate).max() < 1e-7 * np.abs(rate).max()
+    assert abs(rate.sum()) < 1e-12 * np.abs(rate).sum()
+
+
+def test_triangulation_check_detects_lost_regularity_and_inversion(fcc_fines):
+    """A fresh triangulation passes; moving a fine a little makes faces non-regular before any
+    cell inverts; pushing it far inverts cells."""
+    pk = fcc_fines
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    opp, osh = cp.opposite_vertices(tri.tets, tri.shifts, tri.neighbors, tri.neighbor_shift)
+    assert np.all(opp >= 0)
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[pk.n_coarse:] = True
+    tol = 1e-8 * D_C ** 2
+    assert cp.check_triangulation(tri.tets, tri.shifts, opp, osh, pk.centers, pk.radii, pk.box,
+                                  moving, tol) == (0, 0)
+    rng = np.random.default_rng(1)
+    dirs = rng.normal(size=(pk.n_fines, 3))
+    results = []
+    for amp in (1e-6, 3e-4):
+        x = pk.centers.copy()
+        x[pk.n_coarse:] += amp * dirs
+        results.append(cp.check_triangulation(tri.tets, tri.shifts, opp, osh, x, pk.radii, pk.box,
+                                              moving, tol))
+    assert results[0][0] == 0 and results[0][1] > 0
+    assert results[1][0] > 0
+
+
+# ------------------------------------------------------------------------------ forces
+def test_frozen_fine_feels_the_flow_module_force():
+    """A fine held fixed in an SC_star cell: the coupled run's fluid force on it equals, at every
+    sample, the force the flow module computes for the same static packing (same code path, no
+    spurious volume rates): agreement to 1e-12 relative."""
+    pk, a = sc_with_fine([[0.3, 1.0, 1.0]])
+    res = cp.run_coupled(pk, **base_kw(frozen=[0], record_forces=True, duration=5e-4))
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    fs = pfv_flow.FlowSystem(tri, MU)
+    ref = fs.sphere_forces(fs.solve(cp.gradient_vector(1e4)))[pk.n_coarse]
+    assert np.linalg.norm(ref) > 0 and ref[0] > 0  # pushed along the flow (+x)
+    err = np.abs(res.fluid_forces[:, 0, :] - ref).max()
+    assert err < 1e-12 * np.linalg.norm(ref)
+    assert np.array_equal(res.positions[-1], res.positions[0])
+    assert res.counts["retriangulations"] == 1 and res.counts["solves"] == res.counts["steps"] + 1
+
+
+def test_moving_fine_drag_opposes_motion_and_is_linear():
+    """Quiescent fluid (no gradient): a fine moving with velocity v feels a force F(v) with
+    F.v < 0 (dissipation), F(2v) = 2 F(v) and F(-v) = -F(v) (Stokes regime, linear system)."""
+    pk, a = sc_with_fine([[0.3, 1.0, 1.0]])
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    fs = pfv_flow.FlowSystem(tri, MU)
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[-1] = True
+
+    def force(v):
+        vel = np.zeros((pk.n, 3))
+        vel[-1] = v
+        rate = np.zeros(tri.n_cells)
+        cp.void_volume_rates(tri.tets, tri.shifts, pk.centers, pk.radii, pk.box, vel, moving, rate)
+        return fs.sphere_forces(fs.solve(np.zeros(3), rate))[-1]
+
+    for v in (np.array([0.1, 0.0, 0.0]), np.array([0.03, -0.05, 0.02])):
+        f1 = force(v)
+        assert f1 @ v < 0
+        assert np.allclose(force(2 * v), 2 * f1, rtol=1e-9, atol=0)
+        assert np.allclose(force(-v), -f1, rtol=1e-9, atol=0)
+
+
+def test_fine_in_uniform_seepage_reaches_steady_velocity():
+    """A fine released on the open channel axis of an SC cell accelerates along the flow until
+    the drag emerging from the volume-rate coupling balances the seepage force: over the last
+    third of the run the mean fluid force is below 10 % of the initial (fixed-fine) force and
+    the mean velocity of the last two sixths agree within 5 %.  Viscous enough (mu = 0.05 Pa s)
+    that the relaxation time m/c (about 8 ms) is short against the 60 ms run."""
+    pk, a = sc_with_fine([[0.3, 1.0, 1.0]])
+    res = cp.run_coupled(pk, **base_kw(viscosity=0.05, stiffness=10.0, damping=0.0,
+                                      duration=0.06, sample_every=2e-4, record_forces=True,
+                                      nonregular_tolerance=1.0))
+    f = res.fluid_forces[:, 0, 0]
+    v = res.velocities[:, 0, 0]
+    T = len(res.times)
+    assert res.counts["max_contacts"] == 0  # free flight along the channel
+    assert np.mean(f[2 * T // 3:]) < 0.1 * f[0]
+    v4, v5 = np.mean(v[4 * T // 6:5 * T // 6]), np.mean(v[5 * T // 6:])
+    assert v4 > 0 and abs(v5 - v4) < 0.05 * v4
+    assert np.all(np.abs(res.positions[:, 0, 1:] - res.positions[0, 0, 1:]) < 1e-9)  # symmetry
+    assert res.counts["retriangulations"] > 1  # it crossed cells
+
+
+def test_no_gradient_no_gravity_stays_at_rest(fcc_fines):
+    """Zero gradient, no gravity, no initial overlaps: fines do not move at all (bitwise)."""
+    res = cp.run_coupled(fcc_fines, **base_kw(pressure_gradient=0.0, duration=3e-4))
+    assert np.all(res.velocities == 0.0)
+    assert np.array_equal(res.positions[-1], res.positions[0])
+    assert res.counts["max_contacts"] == 0
+
+
+def test_bitwise_reproducible(fcc_fines):
+    """Two runs of the same input give bitwise identical trajectories and counts."""
+    a = cp.run_coupled(fcc_fines, **base_kw())
+    b = cp.run_coupled(fcc_fines, **base_kw())
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    assert np.array_equal(a.q, b.q) and a.counts == b.counts
+
+
+def test_independent_of_where_the_period_cuts(fcc_fines):
+    """Translating every sphere by a random vector (then wrapping) gives the same fine
+    displacements and Darcy velocity up to rounding (1e-9 relative after 40 coupled steps); only
+    inversions trigger retriangulation so both runs rebuild at the same steps."""
+    pk = fcc_fines
+    shift = np.array([0.37, 0.61, 0.13]) * pk.box
+    moved = packing.Packing(np.mod(pk.centers + shift, pk.box), pk.radii, pk.box, pk.n_coarse,
+                            pk.skeleton)
+    kw = base_kw(nonregular_tolerance=1.0)
+    a = cp.run_coupled(pk, **kw)
+    b = cp.run_coupled(moved, **kw)
+    da = a.positions - a.positions[0]
+    db = b.positions - b.positions[0]
+    assert np.abs(da).max() > 0
+    assert np.allclose(da, db, rtol=0, atol=1e-9 * np.abs(da).max())
+    assert np.allclose(a.q, b.q, rtol=1e-9)
+    assert a.counts["retriangulations"] == b.counts["retriangulations"]

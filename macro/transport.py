@@ -230,6 +230,7 @@ class FinesTransport:
                 else:
                     flux = self._dL * speed * ufl.grad(c)
                 a_form = a_form + ufl.dot(flux, ufl.grad(w)) * r * ufl.dx
+        self._a_ufl = a_form
         self._a_form = fem.form(a_form)
         self._A = fem_petsc.create_matrix(self._a_form)
         self._out_forms = {name: fem.form(q_out * beta * w * r * self.domain.ds(name))
@@ -373,6 +374,10 @@ class FinesTransport:
             pe = np.where(self._dL.x.array > 0, self._h / np.maximum(self._dL.x.array, _TINY), np.inf)
         local = float(np.max(pe)) if pe.size else 0.0
         return self._mesh.comm.allreduce(local, op=MPI.MAX)
+
+    def operator_coefficient_names(self) -> set[str]:
+        """Names of the Functions the transport operator is built from (shows which effects are assembled)."""
+        return {c.name for c in self._a_ufl.coefficients()}
 
     def boundary_rate(self, name: str) -> float:
         """Instantaneous advective outflow rate of free fines through a boundary [m^3/s] incl. 2 pi."""

@@ -38,8 +38,8 @@ Executors: ``--jobs 1`` runs in-process; ``--jobs N`` uses a ProcessPoolExecutor
 ``mpiexec -n N+1 python -m mpi4py.futures -m micro.sweep SWEEP.yaml --executor mpi`` (workers are
 the other ranks).  The points folder must be on a shared file system.
 
-Exit codes: 0 ok, 1 some points failed, 2 invalid config or command line (one line, no traceback),
-130 interrupted.  ``--quick`` uses the config's ``quick`` section and writes ``<stem>_quick.h5``.
+Exit codes: 0 ok, 1 some points failed (or a point module cannot be imported: checked before any
+point runs), 2 invalid config or command line (one line, no traceback), 130 interrupted.  ``--quick`` uses the config's ``quick`` section and writes ``<stem>_quick.h5``.
 """
 from __future__ import annotations
 
@@ -90,6 +90,18 @@ def coupled_point(skeleton: str, C: float, seed: int, cfg: SweepConfig) -> dict:
 
 def default_point_function(cfg: SweepConfig) -> PointFunction:
     return coupled_point if cfg.transport else flow_point
+
+
+def check_point_modules(cfg: SweepConfig) -> str | None:
+    """None if the modules the default point functions need import, else a one-line reason."""
+    needed = ["micro.flow_point"] + (["micro.transport_point"] if cfg.transport else [])
+    for mod in needed:
+        try:
+            importlib.import_module(mod)
+        except Exception as e:  # noqa: BLE001
+            effects = "[" + ", ".join(cfg.effects) + "]"
+            return f"effects {effects} need {mod}, which cannot be imported ({type(e).__name__}: {e})"
+    return None
 
 
 def _resolve(spec: str) -> PointFunction:
@@ -401,7 +413,7 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
     if tables:
         text = cfg.text + (f"\n# micro.sweep options: {options_note}\n" if options_note else "")
         out.table = write_tables(cfg.output, tables, text, generator=_generator(),
-                                 git_commit=git_commit(cfg.source.parent))
+                                 git_commit=git_commit(Path(__file__).resolve().parent))
         if plots:
             from micro.sweep_plots import plot_tables
             try:
@@ -464,6 +476,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{prog}: error: --point-function: {e}", file=sys.stderr)
             return 2
         notes.append(f"--point-function {args.point_function}")
+    else:
+        problem = check_point_modules(cfg)
+        if problem:
+            print(f"{prog}: error: {problem}", file=sys.stderr)
+            return 1
     try:
         res = run_sweep(cfg, resume=args.resume, jobs=args.jobs, executor=args.executor, point_fn=fn,
                         plots=not args.no_plots, options_note=" ".join(notes))

@@ -225,6 +225,16 @@ def test_invalid_config_as_a_real_process(cfg_path):
                                 "did you mean 'RND'? (allowed: FCC, SC, FCC_star, SC_star, RND)")
 
 
+def test_missing_point_module_fails_before_running(cfg_path, capsys, monkeypatch):
+    p = cfg_path.parent / "tr.yaml"
+    p.write_text(CFG.replace("effects: [flow]", "effects: [flow, transport]"))
+    monkeypatch.setitem(sys.modules, "micro.transport_point", None)  # as if not written yet
+    assert main([str(p)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "need micro.transport_point, which cannot be imported" in err[0]
+    assert not points_dir(cfg_path.parent / "out" / "t.h5").exists()
+
+
 # ------------------------------------------------------------------------------------------ transport
 def test_transport_columns_from_trajectories(tmp_path):
     p = tmp_path / "tr.yaml"

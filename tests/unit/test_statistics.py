@@ -113,6 +113,13 @@ def test_ks_detects_non_exponential_lifetimes():
     assert st.ks_trapped_p < 1e-6 and st.ks_free_p > 1e-3
 
 
+def test_kolmogorov_tail_matches_scipy():
+    from scipy.special import kolmogorov
+    from micro.statistics import _kolmogorov_q
+    for lam in (0.2, 0.5, 0.9, 1.17, 1.19, 1.5, 2.5, 4.0):
+        assert _kolmogorov_q(lam) == pytest.approx(kolmogorov(lam), rel=1e-9, abs=1e-15), lam
+
+
 def test_periods_on_a_hand_made_sequence():
     times = np.arange(10) * 0.5
     s = np.array([0, 0, 1, 1, 1, 0, 0, 0, 1, 1], bool)[:, None]

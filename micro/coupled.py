@@ -140,7 +140,8 @@ def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
 
     ``xall`` (N,3): current positions of all spheres, continuous since the triangulation was built
     (vertex k of cell t is at ``xall[tets[t,k]] + shifts[t,k] * box``); ``vel_all`` (N,3);
-    ``moving`` (N,) bool.
+    ``moving`` (N,) bool.  Returns the number of inverted cells met (non-positive signed volume:
+    the triangulation's cells are positively oriented), for which the rates are meaningless.
     """
     M = tets.shape[0]
     x = np.empty((4, 3))
@@ -148,6 +149,7 @@ def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
     g = np.empty((4, 3))
     e = np.empty((3, 3))
     sg = np.empty((3, 3))
+    n_inv = 0
     for t in range(M):
         any_moving = False
         for k in range(4):
@@ -161,6 +163,17 @@ def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
             r[k] = rall[i]
             for d in range(3):
                 x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        a0 = x[1, 0] - x[0, 0]
+        a1 = x[1, 1] - x[0, 1]
+        a2 = x[1, 2] - x[0, 2]
+        b0 = x[2, 0] - x[0, 0]
+        b1 = x[2, 1] - x[0, 1]
+        b2 = x[2, 2] - x[0, 2]
+        c0 = x[3, 0] - x[0, 0]
+        c1 = x[3, 1] - x[0, 1]
+        c2 = x[3, 2] - x[0, 2]
+        if a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0) <= 0.0:
+            n_inv += 1
         _void_volume_grad_into(x, r, g, e, sg)
         acc = 0.0
         for k in range(4):
@@ -168,7 +181,89 @@ def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
             if moving[i]:
                 acc += g[k, 0] * vel_all[i, 0] + g[k, 1] * vel_all[i, 1] + g[k, 2] * vel_all[i, 2]
         out[t] = acc
-    return out
+    return n_inv
+
+
+@njit(cache=True)
+def void_volume_gradients(tets, shifts, xall, rall, box, moving, grad, active):
+    """Gradients (M,4,3) of the void volume of every cell with a moving vertex (``active``) with
+    respect to its vertex positions; rows of fixed vertices are zeroed.  Returns the number of
+    inverted cells.  With :func:`rates_from_gradients` this splits :func:`void_volume_rates`
+    so that the geometric part can be reused over a few steps."""
+    M = tets.shape[0]
+    x = np.empty((4, 3))
+    r = np.empty(4)
+    g = np.empty((4, 3))
+    e = np.empty((3, 3))
+    sg = np.empty((3, 3))
+    n_inv = 0
+    for t in range(M):
+        any_moving = False
+        for k in range(4):
+            if moving[tets[t, k]]:
+                any_moving = True
+        active[t] = any_moving
+        if not any_moving:
+            continue
+        for k in range(4):
+            i = tets[t, k]
+            r[k] = rall[i]
+            for d in range(3):
+                x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        if _signed6(x) <= 0.0:
+            n_inv += 1
+        _void_volume_grad_into(x, r, g, e, sg)
+        for k in range(4):
+            w = 1.0 if moving[tets[t, k]] else 0.0
+            for d in range(3):
+                grad[t, k, d] = w * g[k, d]
+    return n_inv
+
+
+@njit(cache=True)
+def rates_from_gradients(tets, grad, active, vel_all, out):
+    """out[t] = sum_k grad[t,k] . v[tets[t,k]] (0 for inactive cells)."""
+    for t in range(tets.shape[0]):
+        if not active[t]:
+            out[t] = 0.0
+            continue
+        acc = 0.0
+        for k in range(4):
+            i = tets[t, k]
+            acc += (grad[t, k, 0] * vel_all[i, 0] + grad[t, k, 1] * vel_all[i, 1]
+                    + grad[t, k, 2] * vel_all[i, 2])
+        out[t] = acc
+
+
+@njit(cache=True)
+def count_inverted(tets, shifts, xall, box, active):
+    """Number of active cells with non-positive signed volume at the positions ``xall``."""
+    x = np.empty((4, 3))
+    n = 0
+    for t in range(tets.shape[0]):
+        if not active[t]:
+            continue
+        for k in range(4):
+            i = tets[t, k]
+            for d in range(3):
+                x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
+        if _signed6(x) <= 0.0:
+            n += 1
+    return n
+
+
+@njit(cache=True, inline="always")
+def _signed6(x):
+    a0 = x[1, 0] - x[0, 0]
+    a1 = x[1, 1] - x[0, 1]
+    a2 = x[1, 2] - x[0, 2]
+    b0 = x[2, 0] - x[0, 0]
+    b1 = x[2, 1] - x[0, 1]
+    b2 = x[2, 2] - x[0, 2]
+    c0 = x[3, 0] - x[0, 0]
+    c1 = x[3, 1] - x[0, 1]
+    c2 = x[3, 2] - x[0, 2]
+    return a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
 
 
 @njit(cache=True)
@@ -386,6 +481,9 @@ class _Flow:
         self.opp, self.opp_shift = opposite_vertices(self.tri.tets, self.tri.shifts,
                                                      self.tri.neighbors, self.tri.neighbor_shift)
         self.dvdt = np.zeros(self.tri.n_cells)
+        self.grad = np.zeros((self.tri.n_cells, 4, 3))
+        self.active = np.zeros(self.tri.n_cells, dtype=np.bool_)
+        self.fresh = True  # gradients not computed yet
         self.n_faces_checked = int(np.count_nonzero(moving[self.tri.tets].any(axis=1))) * 4
         self.t_tri = t1 - t0
         self.t_flow = time.perf_counter() - t1
@@ -397,7 +495,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 dt_safety: float = 0.2, duration: float, sample_every: float, seed: int = 0,
                 retriangulate_every: int | None = None, check_every: int = 1,
                 nonregular_tolerance: float = 0.0, max_displacement: float | None = None,
-                frozen=None, coupling: bool = True, record_forces: bool = False,
+                rate_refresh_every: int = 1, frozen=None, coupling: bool = True, record_forces: bool = False,
                 solver: str = "auto", dt: float | None = None, volume_rate: str = "void",
                 progress=None) -> CoupledResult:
     """Coupled DEM-PFV run of the fines of ``packing`` (micro.packing.Packing; coarse spheres fixed).
@@ -408,10 +506,13 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     (rho_f - rho_w) V g (the PFV pressure is the excess over hydrostatic).
     Time: dt = ``dt_safety`` x dt_crit (micro.dem) unless ``dt`` is given; ``duration`` [s];
     samples every ``sample_every`` [s] (rounded to whole steps), the first at t = 0.
-    Triangulation policy: rebuilt when a cell inverts, when more than ``nonregular_tolerance`` of
-    the faces touching fines lose local regularity (checked every ``check_every`` steps), when a
+    Triangulation policy: rebuilt when a cell inverts (detected every step, by the volume-rate
+    kernel), when more than ``nonregular_tolerance`` of the faces touching fines lose local
+    regularity (checked every ``check_every`` steps), when a
     fine moved more than ``max_displacement`` [m] since the build, or every ``retriangulate_every``
-    steps.  ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors,
+    steps.  The void-volume gradients (geometry of the volume rates) are recomputed every
+    ``rate_refresh_every`` steps (1: exact every step) and right after a rebuild; inversion is
+    checked every step.  ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors,
     the fluid volume the mass balance is about) or "tet" (rate of the tetrahedron volume only, as
     YADE's FlowEngine does).  ``frozen``: indices of fines held fixed.  ``coupling=False``: no fluid (dry DEM, for
     tests and benchmarks).  ``seed`` is recorded (the run itself is deterministic).
@@ -478,11 +579,25 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
         tm["triangulation"] += flow.t_tri
         tm["flow_setup"] += flow.t_flow
 
-    def fluid_forces():
+    def fluid_forces(refresh: bool):
         t0 = time.perf_counter()
         _continuous_positions(xall, nc, pos_build, dem.upos, upos_build, dem.vel, vel_all)
-        void_volume_rates(flow.tri.tets, flow.tri.shifts, xall, rate_radii, box, vel_all, moving,
-                          flow.dvdt)
+        if refresh or flow.fresh:
+            flow.fresh = False
+            n_inv = void_volume_gradients(flow.tri.tets, flow.tri.shifts, xall, rate_radii, box,
+                                          moving, flow.grad, flow.active)
+        else:
+            n_inv = count_inverted(flow.tri.tets, flow.tri.shifts, xall, box, flow.active)
+        if n_inv > 0:  # a cell inverted during this step: rebuild now, rates on the new cells
+            tm["volume_rate"] += time.perf_counter() - t0
+            counts["retri_inverted"] += 1
+            rebuild()
+            t0 = time.perf_counter()
+            _continuous_positions(xall, nc, pos_build, dem.upos, upos_build, dem.vel, vel_all)
+            void_volume_gradients(flow.tri.tets, flow.tri.shifts, xall, rate_radii, box, moving,
+                                  flow.grad, flow.active)
+            flow.fresh = False
+        rates_from_gradients(flow.tri.tets, flow.grad, flow.active, vel_all, flow.dvdt)
         t1 = time.perf_counter()
         sol = flow.system.solve(G, flow.dvdt)
         t2 = time.perf_counter()
@@ -498,7 +613,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     sol = None
     if coupling:
         rebuild()
-        sol = fluid_forces()
+        sol = fluid_forces(True)
     half = 0.5 * dt
 
     def sample(s):
@@ -547,7 +662,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 counts[why] += 1
                 rebuild()
                 since_build = 0
-            sol = fluid_forces()
+            sol = fluid_forces(step % rate_refresh_every == 0)
             q_sum += sol.q
         t3 = time.perf_counter()
         total_external(fluid, dem.body, dem.has_body, ext)

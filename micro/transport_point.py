@@ -1,0 +1,117 @@
+"""One transport point of the sweep: skeleton + fines -> coupled DEM-PFV run -> trajectory statistics.
+
+This is what ``micro.sweep`` calls for ``effects`` containing ``transport``.
+
+Protocol (per skeleton, C, seed):
+  1. skeleton from ``seed``, fines inserted with ``seed + 1`` (as ``micro.flow_point``);
+  2. a flow solve with the fines fixed gives kappa and the pore water speed v_w0 = |q| / Phi, hence
+     the transit time d_c / v_w0 that sets the run duration (``run.duration_over_transit``);
+  3. ``micro.coupled.run_coupled`` with the config's fluid, fines, contact and run settings; the
+     macroscopic gradient has magnitude ``forcing.pressure_gradient`` along -x (flow along +x);
+     with ``gravity`` in the effects the buoyant weight acts along -z (transverse to the flow);
+  4. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
+     / Phi from the run itself (q averaged over every step), trapped-state threshold
+     ``statistics.speed_threshold_over_vw`` v_w and window ``statistics.window_over_transit``
+     transit times (capped at a third of the record, reported as ``window_capped``).
+Void-volume gradients are refreshed every 10 steps (fines move ~1e-2 r_f in that time).
+Retriangulation policy used here: on any inverted cell, or when more than 5 % of the faces touching
+fines lost local regularity (checked every 10 steps); counts are reported.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from micro.coupled import gradient_vector, run_coupled
+from micro.packing import insert_fines, make_skeleton
+from micro.pfv_flow import FlowSystem
+from micro.statistics import trajectory_statistics
+from micro.triangulation import periodic_power_triangulation
+
+SAMPLES_PER_TRANSIT = 10
+NONREGULAR_TOLERANCE = 0.05
+CHECK_EVERY = 10
+RATE_REFRESH_EVERY = 10
+
+
+def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None) -> dict:
+    """Coupled transport statistics of ``skeleton`` at concentration ``C`` for one ``seed``.
+
+    ``config``: micro.sweep_config.SweepConfig.  Returns a dict with the keys micro.sweep needs
+    (kappa_over_d2, n_fines, n_coarse, porosity, porosity_clean, stats = TrajectoryStats.to_dict())
+    plus C, duration_over_transit, n_retriangulations, n_solves, n_steps, n_trapping_events,
+    v_w, transit_time, dt, dt_crit, counts and timings [s].
+    """
+    cfg = config
+    if C <= 0:
+        raise ValueError("transport_point: C must be > 0 (no fines to transport)")
+    t0 = time.perf_counter()
+    d_c = float(cfg.d_c)
+    base = make_skeleton(skeleton, d_c, cfg.box_for(skeleton), seed, **cfg.params_for(skeleton))
+    pk = insert_fines(base, C, d_c / cfg.fines.d_over_df, seed + 1)
+    t1 = time.perf_counter()
+    G = gradient_vector(cfg.forcing.pressure_gradient)
+    tri = periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    fs = FlowSystem(tri, cfg.fluid.viscosity)
+    sol0 = fs.solve(G)
+    kappa0 = sol0.permeability(cfg.fluid.viscosity)
+    e = -G / np.linalg.norm(G)
+    v_w0 = float(sol0.q @ e) / pk.porosity
+    if not v_w0 > 0:
+        raise RuntimeError(f"transport_point: no flow along the gradient (v_w = {v_w0:g} m/s)")
+    transit0 = d_c / v_w0
+    duration = cfg.run.duration_over_transit * transit0
+    t2 = time.perf_counter()
+    gravity = np.array([0.0, 0.0, -9.81]) if "gravity" in cfg.effects else None
+    res = run_coupled(pk, viscosity=cfg.fluid.viscosity, fluid_density=cfg.fluid.density,
+                      fine_density=cfg.fines.density, pressure_gradient=G,
+                      stiffness=cfg.contact.stiffness, damping=cfg.contact.damping, gravity=gravity,
+                      dt_safety=cfg.run.dt_safety, duration=duration,
+                      sample_every=transit0 / SAMPLES_PER_TRANSIT, seed=seed,
+                      nonregular_tolerance=NONREGULAR_TOLERANCE, check_every=CHECK_EVERY,
+                      rate_refresh_every=RATE_REFRESH_EVERY, progress=progress)
+    t3 = time.perf_counter()
+    v_w = float(res.q_mean @ e) / res.porosity
+    transit = d_c / v_w
+    record = float(res.times[-1] - res.times[0])
+    window = cfg.statistics.window_over_transit * transit
+    window_capped = window > record / 3.0
+    if window_capped:
+        window = record / 3.0
+    stats = trajectory_statistics(res.times, res.positions, e, v_w,
+                                  speed_threshold=cfg.statistics.speed_threshold_over_vw * v_w,
+                                  window=window, fit_start_fraction=cfg.statistics.fit_start_fraction,
+                                  n_bootstrap=cfg.statistics.n_bootstrap, seed=seed)
+    t4 = time.perf_counter()
+    kappa_run = res.permeability(cfg.fluid.viscosity)
+    return {
+        "skeleton": skeleton,
+        "seed": int(seed),
+        "C_target": float(C),
+        "C": pk.concentration,
+        "kappa": kappa0,
+        "kappa_over_d2": kappa0 / d_c ** 2,
+        "kappa_run_over_d2": kappa_run / d_c ** 2,
+        "porosity": pk.porosity,
+        "porosity_clean": pk.porosity_clean,
+        "n_coarse": pk.n_coarse,
+        "n_fines": pk.n_fines,
+        "box": [float(x) for x in pk.box],
+        "stats": stats.to_dict(),
+        "v_w": v_w,
+        "v_w_fixed_fines": v_w0,
+        "transit_time": transit,
+        "duration_over_transit": record / transit,
+        "window_capped": bool(window_capped),
+        "window": window,
+        "n_retriangulations": int(res.counts["retriangulations"]),
+        "n_solves": int(res.counts["solves"]),
+        "n_steps": int(res.counts["steps"]),
+        "n_trapping_events": int(stats.n_trap_events),
+        "dt": res.dt,
+        "dt_crit": res.dt_crit,
+        "counts": dict(res.counts),
+        "timings": {"packing": t1 - t0, "flow_fixed_fines": t2 - t1, "coupled": t3 - t2,
+                    "statistics": t4 - t3, **{f"coupled_{k}": v for k, v in res.timings.items()}},
+    }

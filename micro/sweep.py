@@ -61,7 +61,7 @@ import numpy as np
 
 from micro.statistics import TrajectoryStats, combine_seeds
 from micro.sweep_config import LATTICES, SweepConfig, SweepConfigError, load_sweep_config
-from micro.tables import SkeletonTable, fit_kozeny_carman, write_tables
+from micro.tables import SkeletonTable, _default_mode, fit_kozeny_carman, write_tables
 
 PointFunction = Callable[[str, float, int, SweepConfig], dict]
 
@@ -145,6 +145,7 @@ def _write_json(path: Path, data: dict) -> None:
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(data, f, indent=1, allow_nan=True)
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -216,12 +216,20 @@ def write_tables(path: str | os.PathLike, tables: Mapping[str, SkeletonTable], s
                 for ds in sorted(t.extras):
                     d = g.create_dataset(ds, data=t.extras[ds])
                     d.attrs["units"] = t.extras_units.get(ds, "1")
+        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def _default_mode() -> int:
+    """0666 minus the process umask (the mode a plain open() would give)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 @dataclass(frozen=True)

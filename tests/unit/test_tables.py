@@ -1,4 +1,5 @@
 """Table file contract (DESIGN 5.1) and the Kozeny-Carman fit of micro/tables.py."""
+import os
 import subprocess
 import sys
 
@@ -63,6 +64,9 @@ def test_schema_layout_on_disk(tmp_path):
         assert np.isinf(g["l_f_over_d"][0])
         assert g.attrs["n_coarse"] == 108 and g.attrs["box"] == "3 unit cells per side"
     assert not list(tmp_path.glob("*.tmp"))  # temp file replaced
+    mask = os.umask(0)
+    os.umask(mask)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~mask  # not the 0600 of the temp file
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path):

@@ -29,8 +29,10 @@ Aggregation policy:
     no event -> inf (se nan), no trapped time -> nan (micro.statistics).
   * a (skeleton, C) without any successful seed is left out of the table (reported).
 Failed points are written as ``*.failed.json`` with the reason, retried by --resume, and make the
-exit code 1 (the table is still written from the points that succeeded).  --resume also recomputes
-points whose physics settings changed (fingerprint of the config).
+exit code 1 (the table is still written from the points that succeeded); a worker process that dies
+(crash, memory) fails its point the same way.  --resume also recomputes points whose physics
+settings changed (fingerprint of the config); it does not see changes of the model code: delete the
+points folder after changing the code.
 
 Executors: ``--jobs 1`` runs in-process; ``--jobs N`` uses a ProcessPoolExecutor on one machine;
 ``--executor mpi`` uses mpi4py.futures across machines, started as
@@ -206,6 +208,15 @@ def _execute(task: _Task) -> dict:
     return rec
 
 
+def _worker_lost(task: _Task, e: BaseException) -> dict:
+    """Failed record for a point whose worker process died; stored like any failure."""
+    rec = dict(skeleton=task.skeleton, C=task.C, seed=task.seed, status="failed",
+               fingerprint=task.cfg.physics_fingerprint(task.skeleton), effects=list(task.cfg.effects),
+               reason=f"worker lost: {type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}")
+    _write_json(Path(task.folder) / f"{point_name(task.skeleton, task.C, task.seed)}.failed.json", rec)
+    return rec
+
+
 def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
     p = folder / f"{point_name(skeleton, C, seed)}.json"
     if not p.is_file():
@@ -375,6 +386,8 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
     fn = point_fn or default_point_function(cfg)
     folder = points_dir(cfg.output)
     folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob("*.tmp"):  # left by a worker killed while writing
+        stale.unlink(missing_ok=True)
     out = SweepResult(table=None)
     records, todo = [], []
     for sk, C, seed in cfg.points():
@@ -397,11 +410,15 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
         elif todo:
             ex = _make_executor(executor, jobs)
             try:
-                pending = {ex.submit(_execute, t) for t in todo}
+                task_of = {ex.submit(_execute, t): t for t in todo}
+                pending = set(task_of)
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
-                        records.append(f.result())
+                        try:
+                            records.append(f.result())
+                        except Exception as e:  # noqa: BLE001 - a worker died (crash, memory, ...)
+                            records.append(_worker_lost(task_of[f], e))
                         bar.update()
             finally:
                 ex.shutdown(wait=True, cancel_futures=True)

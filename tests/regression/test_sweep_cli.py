@@ -44,6 +44,8 @@ def _log_call(sk, C, seed):
 
 def fake_flow(sk, C, seed, cfg):
     _log_call(sk, C, seed)
+    if os.environ.get("FAKE_CRASH") == f"seed={seed}":
+        os._exit(3)  # the worker process dies without a Python exception
     phi0 = PHI0[sk]
     T0 = carman_T0(KAPPA0, phi0)
     k = kozeny_carman_kappa(C, KAPPA0, phi0, T0, T0 / np.sqrt(C0), C0)
@@ -157,6 +159,20 @@ def test_failures_are_recorded_and_resume_recomputes_only_them(cfg_path, tmp_pat
     p2.write_text(CFG + "fluid: {viscosity: 2.0e-3}\n")
     r4 = run_sweep(load_sweep_config(p2), point_fn=fake_flow, resume=True, plots=False)
     assert r4.computed == 30
+
+
+def test_dead_worker_fails_its_points_only(cfg_path, monkeypatch):
+    monkeypatch.setenv("FAKE_CRASH", "seed=2")
+    cfg = load_sweep_config(cfg_path)
+    r = run_sweep(cfg, point_fn=fake_flow, jobs=2, plots=False)
+    # a dead worker breaks the pool: its points and the ones still queued fail; none is lost silently
+    assert r.failures and all("worker lost" in f for f in r.failures)
+    ok = list(points_dir(cfg.output).glob("*[0-9].json"))
+    bad = list(points_dir(cfg.output).glob("*.failed.json"))
+    assert len(ok) + len(bad) == 30
+    monkeypatch.delenv("FAKE_CRASH")
+    r2 = run_sweep(cfg, point_fn=fake_flow, resume=True, plots=False)
+    assert r2.failures == [] and r2.computed == len(bad)
 
 
 def test_interrupted_cli_loses_nothing(cfg_path, tmp_path):

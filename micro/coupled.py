@@ -423,6 +423,107 @@ def _max_displacement(upos, upos_build):
     return math.sqrt(m)
 
 
+# ------------------------------------------------------------------------------ lean flow path
+@njit(cache=True)
+def _pore_rhs(b0, pore, dvdt, pvv, pvv_sum, out):
+    """out = b0 - dV/dt per pore, with the (rounding-level) net rate removed in proportion to
+    the pore void volumes, as FlowSystem.solve does."""
+    n = out.shape[0]
+    for A in range(n):
+        out[A] = 0.0
+    for t in range(pore.shape[0]):
+        out[pore[t]] += dvdt[t]
+    tot = 0.0
+    for A in range(n):
+        tot += out[A]
+    for A in range(n):
+        out[A] = b0[A] - (out[A] - tot * pvv[A] / pvv_sum)
+
+
+@njit(cache=True)
+def _forces_and_q(P, pore, off_g, fa, fb, jump_f, spheres, sector, fluid, share, normal,
+                  la, lb, lg, jump_l, dipole, n_skip, F, qtot):
+    """PFV forces on spheres (rows >= n_skip of F zeroed and filled; facet pressure drop
+    dp = p_a - p_b' with p_cell = P[pore] - off.G) and the total flux sum_links Q dipole."""
+    for i in range(n_skip, F.shape[0]):
+        F[i, 0] = 0.0
+        F[i, 1] = 0.0
+        F[i, 2] = 0.0
+    for f in range(fa.shape[0]):
+        a = fa[f]
+        b = fb[f]
+        dp = (P[pore[a]] - off_g[a]) - (P[pore[b]] - off_g[b] + jump_f[f])
+        if dp == 0.0:
+            continue
+        for i in range(3):
+            sidx = spheres[f, i]
+            if sidx < n_skip:
+                continue
+            c = dp * (sector[f, i] + fluid[f] * share[f, i])
+            F[sidx, 0] += c * normal[f, 0]
+            F[sidx, 1] += c * normal[f, 1]
+            F[sidx, 2] += c * normal[f, 2]
+    qtot[0] = 0.0
+    qtot[1] = 0.0
+    qtot[2] = 0.0
+    for k in range(la.shape[0]):
+        Q = lg[k] * (P[la[k]] - P[lb[k]] - jump_l[k])
+        qtot[0] += Q * dipole[k, 0]
+        qtot[1] += Q * dipole[k, 1]
+        qtot[2] += Q * dipole[k, 2]
+
+
+class LeanFlow:
+    """Per-step solve for a fixed gradient G on a factorised micro.pfv_flow.FlowSystem.
+
+    Same equations and results as ``FlowSystem.solve`` + ``sphere_forces`` (checked in the tests
+    to rounding) without the per-call diagnostics: G-dependent terms are precomputed once, the
+    right-hand side, facet pressure drops, forces and the total flux are single numba passes.
+    ``solve(dvdt)`` fills ``forces`` (N,3) (rows of fixed spheres below ``n_skip`` left zero) and
+    ``q`` (3,) and returns the pore pressures.
+    """
+
+    def __init__(self, fs, G, n_skip: int = 0):
+        g = fs.geom
+        box = fs.tri.box
+        self.fs = fs
+        self.G = np.asarray(G, dtype=np.float64)
+        self.b0 = fs.R @ self.G
+        self.pore = np.ascontiguousarray(g.pore, dtype=np.int64)
+        self.pvv = np.ascontiguousarray(fs.pore_void_volume, dtype=np.float64)
+        self.pvv_sum = float(self.pvv.sum())
+        self.off_g = (g.cell_offset * box) @ self.G
+        self.fa = np.ascontiguousarray(g.a, dtype=np.int64)
+        self.fb = np.ascontiguousarray(g.b, dtype=np.int64)
+        self.jump_f = (g.shift_b * box) @ self.G
+        self.spheres = np.ascontiguousarray(g.spheres, dtype=np.int64)
+        self.sector = np.ascontiguousarray(g.sector_area)
+        self.fluid = np.ascontiguousarray(g.fluid_area)
+        self.share = np.ascontiguousarray(g.wetted_share)
+        self.normal = np.ascontiguousarray(g.normal)
+        self.la = np.ascontiguousarray(fs.A, dtype=np.int64)
+        self.lb = np.ascontiguousarray(fs.B, dtype=np.int64)
+        self.lg = np.ascontiguousarray(fs.g)
+        self.jump_l = fs.jump_vec @ self.G
+        self.dipole = np.ascontiguousarray(fs.dipole)
+        self.volume = float(np.prod(box))
+        self.n_skip = int(n_skip)
+        self.rhs = np.zeros(fs.n_pores)
+        self.P = np.zeros(fs.n_pores)
+        self.forces = np.zeros((fs.tri.radii.shape[0], 3))
+        self.qtot = np.zeros(3)
+        self.q = np.zeros(3)
+
+    def solve(self, dvdt) -> np.ndarray:
+        _pore_rhs(self.b0, self.pore, dvdt, self.pvv, self.pvv_sum, self.rhs)
+        self.P[1:] = self.fs._solve(self.rhs[1:])
+        _forces_and_q(self.P, self.pore, self.off_g, self.fa, self.fb, self.jump_f, self.spheres,
+                      self.sector, self.fluid, self.share, self.normal, self.la, self.lb, self.lg,
+                      self.jump_l, self.dipole, self.n_skip, self.forces, self.qtot)
+        self.q[:] = self.qtot / self.volume
+        return self.P
+
+
 # ------------------------------------------------------------------------------ driver
 @dataclass
 class CoupledResult:
@@ -466,17 +567,23 @@ def gradient_vector(pressure_gradient) -> np.ndarray:
     return g.copy()
 
 
+SPLU_MAX_CELLS = 5000
+
+
 class _Flow:
     """Current triangulation + factorised flow system + validity tables."""
 
-    def __init__(self, centers, radii, box, viscosity, solver, moving):
+    def __init__(self, centers, radii, box, viscosity, solver, moving, G, n_skip):
         from micro.pfv_flow import FlowSystem
         from micro.triangulation import periodic_power_triangulation
 
         t0 = time.perf_counter()
         self.tri = periodic_power_triangulation(centers, radii, box)
         t1 = time.perf_counter()
+        if solver == "auto":  # measured: SuperLU solves faster below ~5e3 pores, MUMPS above
+            solver = "splu" if self.tri.n_cells < SPLU_MAX_CELLS else "auto"
         self.system = FlowSystem(self.tri, viscosity, solver=solver)
+        self.lean = LeanFlow(self.system, G, n_skip)
         t2 = time.perf_counter()
         self.opp, self.opp_shift = opposite_vertices(self.tri.tets, self.tri.shifts,
                                                      self.tri.neighbors, self.tri.neighbor_shift)
@@ -572,7 +679,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     def rebuild():
         nonlocal flow, pos_build, upos_build
         xall[nc:] = dem.pos
-        flow = _Flow(xall, radii, box, viscosity, solver, moving)
+        flow = _Flow(xall, radii, box, viscosity, solver, moving, G, nc)
         pos_build = dem.pos.copy()
         upos_build = dem.upos.copy()
         counts["retriangulations"] += 1
@@ -599,16 +706,15 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
             flow.fresh = False
         rates_from_gradients(flow.tri.tets, flow.grad, flow.active, vel_all, flow.dvdt)
         t1 = time.perf_counter()
-        sol = flow.system.solve(G, flow.dvdt)
+        flow.lean.solve(flow.dvdt)
         t2 = time.perf_counter()
-        f = flow.system.sphere_forces(sol)
-        fluid[:] = f[nc:]
+        fluid[:] = flow.lean.forces[nc:]
         t3 = time.perf_counter()
         tm["volume_rate"] += t1 - t0
         tm["solve"] += t2 - t1
         tm["forces"] += t3 - t2
         counts["solves"] += 1
-        return sol
+        return flow.lean
 
     sol = None
     if coupling:

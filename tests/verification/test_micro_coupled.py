@@ -180,3 +180,27 @@ def test_independent_of_where_the_period_cuts(fcc_fines):
     assert np.allclose(da, db, rtol=0, atol=1e-9 * np.abs(da).max())
     assert np.allclose(a.q, b.q, rtol=1e-9)
     assert a.counts["retriangulations"] == b.counts["retriangulations"]
+
+
+def test_lean_flow_path_equals_flow_module(fcc_fines):
+    """The per-step solve used by run_coupled (LeanFlow) gives the same sphere forces and Darcy
+    velocity as FlowSystem.solve + sphere_forces for a gradient and conservative volume rates
+    (1e-10 relative: same factorisation, different summation order)."""
+    pk = fcc_fines
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    G = np.array([-1e4, 2e3, 0.0])
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[pk.n_coarse:] = True
+    vel = np.zeros((pk.n, 3))
+    vel[pk.n_coarse:] = 0.05 * np.random.default_rng(2).normal(size=(pk.n_fines, 3))
+    rate = np.zeros(tri.n_cells)
+    cp.void_volume_rates(tri.tets, tri.shifts, pk.centers, pk.radii, pk.box, vel, moving, rate)
+    for solver in ("splu", "mumps"):
+        fs = pfv_flow.FlowSystem(tri, MU, solver=solver)
+        ref_sol = fs.solve(G, rate)
+        ref = fs.sphere_forces(ref_sol)
+        lean = cp.LeanFlow(fs, G)
+        lean.solve(rate)
+        scale = np.abs(ref).max()
+        assert np.abs(lean.forces - ref).max() < 1e-10 * scale
+        assert np.allclose(lean.q, ref_sol.q, rtol=1e-10, atol=1e-10 * np.abs(ref_sol.q).max())

@@ -16,11 +16,16 @@ Spatial schemes
   K-orthogonal meshes such as rectangles; drops the cross terms of a tensor). With backward Euler the
   system matrix is an M-matrix for any dt: positive, locally conservative, no new extrema.
 * "p1_galerkin": continuous P1 Galerkin in conservative weak form (globally conservative). Second order in
-  h for cell Peclet numbers below about 2; oscillates above (use dg0_upwind there).
+  h for cell Peclet numbers below about 2; oscillates above (use dg0_upwind or p1_fct there).
+* "p1_fct": P1 flux-corrected transport (serial only): backward Euler step of the low-order operator made
+  by discrete upwinding (Kuzmin) with the lumped mass, an M-matrix for any dt, then the Galerkin
+  antidiffusive fluxes limited with Zalesak's limiter. Positive, bounded and conservative like dg0_upwind
+  with P1 resolution; first order in dt (backward Euler).
 Ct lives on the same dofs (cells or vertices) with the exchange lumped, so Ct is eliminated locally in
 every implicit stage (macro.exchange) and the mass Sum m_i (Cf_i + Ct_i) is conserved to round-off.
 
-Time schemes: "backward_euler" (default for dg0_upwind; positivity for any dt), "crank_nicolson",
+Time schemes: "backward_euler" (default for dg0_upwind and the only one for p1_fct; positivity for any dt),
+"crank_nicolson",
 "tr_bdf2" (default for p1_galerkin; L-stable, second order, one matrix for both stages).
 The system matrices are assembled once per `set_coefficients` and factorised once per (coefficients, dt).
 """
@@ -42,9 +47,9 @@ import dolfinx.fem.petsc as fem_petsc  # noqa: E402  (after the safe import abov
 
 fem = dolfinx.fem
 
-SCHEMES = ("dg0_upwind", "p1_galerkin")
+SCHEMES = ("dg0_upwind", "p1_galerkin", "p1_fct")
 TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")
-DEFAULT_TIME_SCHEME = {"dg0_upwind": "backward_euler", "p1_galerkin": "tr_bdf2"}
+DEFAULT_TIME_SCHEME = {"dg0_upwind": "backward_euler", "p1_galerkin": "tr_bdf2", "p1_fct": "backward_euler"}
 DEFAULT_PETSC_OPTIONS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 _TINY = 1.0e-300
 
@@ -110,6 +115,10 @@ class FinesTransport:
         if time_scheme not in TIME_SCHEMES:
             raise TransportSettingsError(
                 f"transport time scheme '{time_scheme}' unknown; allowed: {', '.join(TIME_SCHEMES)}")
+        if scheme == "p1_fct" and time_scheme != "backward_euler":
+            raise TransportSettingsError("transport scheme 'p1_fct' works with time scheme 'backward_euler' only")
+        if scheme == "p1_fct" and domain.mesh.comm.size > 1:
+            raise TransportSettingsError("transport scheme 'p1_fct' runs on one MPI rank only (use dg0_upwind)")
         self.domain = domain
         self.scheme = scheme
         self.time_scheme = time_scheme
@@ -303,6 +312,10 @@ class FinesTransport:
         ones.set(1.0)
         self._outflow_vec = self._A.createVecRight()
         self._A.multTranspose(ones, self._outflow_vec)  # column sums: outflow rate per dof (interior terms cancel)
+        if self.scheme == "p1_fct":
+            self._build_low_order()
+        else:
+            self._Asys, self._Msys = self._A, self._M
         self._out_vecs = {name: self._assemble_vec(f) for name, f in self._out_forms.items()}
         self._inlet_unit = {name: self._assemble_vec(f) for name, f in self._inlet_unit_forms.items()}
         if self.trapping:
@@ -393,11 +406,11 @@ class FinesTransport:
         key = a
         if self._S_key != key:
             if self._S is None:
-                self._S = self._A.duplicate(copy=True)
+                self._S = self._Asys.duplicate(copy=True)
             else:
-                self._A.copy(self._S, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                self._Asys.copy(self._S, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             self._S.scale(a)
-            self._S.axpy(1.0, self._M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+            self._S.axpy(1.0, self._Msys, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
             if self.trapping:
                 sink, _ = exchange.implicit_stage_coefficients(a, self._kf_dof, self._kt_dof)
                 diag = self._S.createVecLeft()
@@ -408,6 +421,67 @@ class FinesTransport:
             self._S_key = key
             self.counts["factorisations"] += 1
         return self._S
+
+    # ------------------------------------------------------------------ flux-corrected transport (p1_fct)
+    def _build_low_order(self) -> None:
+        """Discrete upwinding (Kuzmin): A_L = A - D with d_ij = max(0, a_ij, a_ji) makes every off-diagonal of
+        A_L non-positive; with the lumped mass the backward Euler matrix is then an M-matrix."""
+        from scipy import sparse
+
+        n = self._m.getLocalSize()
+        A = sparse.csr_matrix(self._A.getValuesCSR()[::-1], shape=(n, n))
+        M = sparse.csr_matrix(self._M.getValuesCSR()[::-1], shape=(n, n))
+        off = (A.maximum(A.T) - sparse.diags(A.diagonal())).tocsr()
+        d = off.maximum(0.0)  # d_ij >= 0 off the diagonal, symmetric
+        d.eliminate_zeros()
+        D = d - sparse.diags(np.asarray(d.sum(axis=1)).ravel())  # zero row and column sums
+        low = (A - D).tocsr()
+        low.sort_indices()
+        self._Asys = self._A.duplicate()
+        self._Asys.zeroEntries()
+        self._Asys.setValuesCSR(low.indptr, low.indices, low.data)
+        self._Asys.assemble()
+        self._Msys = self._A.duplicate()
+        self._Msys.zeroEntries()
+        self._Msys.setDiagonal(self._m)
+        self._Msys.assemble()
+        # off-diagonal couplings (i, j) with the consistent mass and the artificial diffusion
+        pattern = (abs(M) + abs(A) + abs(A.T)).tocoo()
+        keep = pattern.row != pattern.col
+        self._fct_rows, self._fct_cols = pattern.row[keep], pattern.col[keep]
+        self._fct_m = np.asarray(M[self._fct_rows, self._fct_cols]).ravel()
+        self._fct_d = np.asarray(d[self._fct_rows, self._fct_cols]).ravel()
+
+    def _fct_correct(self, c0: np.ndarray, dt: float, a: float) -> None:
+        """Limited antidiffusion (Zalesak limiter on the linearised fluxes of the low-order solution); Ct is
+        re-split locally so the exchange stays implicit, non-negative and conservative."""
+        cl = self.Cf.x.petsc_vec.array.copy()
+        rows, cols, m = self._fct_rows, self._fct_cols, self._m.array
+        rate = (cl - c0) / dt
+        f = self._fct_m * (rate[rows] - rate[cols]) + self._fct_d * (cl[rows] - cl[cols])
+        f[f * (cl[cols] - cl[rows]) > 0] = 0.0  # prelimiting: no flux down the gradient
+        n = cl.size
+        p_plus = np.bincount(rows, weights=np.maximum(f, 0.0), minlength=n)
+        p_minus = np.bincount(rows, weights=np.minimum(f, 0.0), minlength=n)
+        c_max, c_min = cl.copy(), cl.copy()
+        np.maximum.at(c_max, rows, cl[cols])
+        np.minimum.at(c_min, rows, cl[cols])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r_plus = np.where(p_plus > 0, np.minimum(1.0, m * (c_max - cl) / (dt * p_plus)), 1.0)
+            r_minus = np.where(p_minus < 0, np.minimum(1.0, m * (c_min - cl) / (dt * p_minus)), 1.0)
+        alpha = np.where(f > 0, np.minimum(r_plus[rows], r_minus[cols]), np.minimum(r_minus[rows], r_plus[cols]))
+        delta = dt * np.bincount(rows, weights=alpha * f, minlength=n) / m
+        if self.trapping:
+            kf, kt = self._kf_dof, self._kt_dof
+            x = a * kf / (1.0 + a * kt)
+            # keep Cf + Ct of each dof and the local backward Euler split: Ct = (Ct0 + a k_f Cf)/(1 + a k_t)
+            cf = cl + delta / (1.0 + x)
+            self.Ct.x.petsc_vec.array[:] += (delta - delta / (1.0 + x))
+            self.Ct.x.scatter_forward()
+        else:
+            cf = cl + delta
+        self.Cf.x.petsc_vec.array[:] = cf
+        self.Cf.x.scatter_forward()
 
     def _inlet_vector(self, t: float) -> np.ndarray:
         b = np.zeros_like(self._m.array)
@@ -434,7 +508,7 @@ class FinesTransport:
 
     def _rates(self, c: PETSc.Vec, ct: np.ndarray | None, t: float, work: PETSc.Vec):
         """Cf rate F = -A c + b_in + f + m(-k_f c + k_t ct) (M-weighted), Ct rate f_t, and the budget rates."""
-        self._A.mult(c, work)
+        self._Asys.mult(c, work)
         b = self._inlet_vector(t)
         f, g = self._source_vectors(t)
         rate_c = -work.array + b
@@ -467,7 +541,8 @@ class FinesTransport:
         c_vec = self.Cf.x.petsc_vec
         work = c_vec.duplicate()
         Mc0 = c_vec.duplicate()
-        self._M.mult(c_vec, Mc0)
+        self._Msys.mult(c_vec, Mc0)
+        c0 = c_vec.array.copy() if self.scheme == "p1_fct" else None
         Mc0 = Mc0.array.copy()
         ct0 = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
         stage_rates: list[tuple] = []
@@ -511,6 +586,8 @@ class FinesTransport:
                 self.Ct.x.scatter_forward()
             ct_now = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
             stage_rates.append(self._rates(c_vec, ct_now, ts, work))
+            if self.scheme == "p1_fct":  # budgets above are those of the low-order step; the correction sums to 0
+                self._fct_correct(c0, dt, a)
         weights = tab.a[-1]
         factor = self.domain.total_factor * dt
         inflow = factor * sum(wj * r[2] for wj, r in zip(weights, stage_rates))

@@ -1,6 +1,7 @@
 """Hard cases for the transport schemes: cell Peclet up to 1e4, stiff exchange (tau/dt down to 1e-6),
-sharp initial fronts, 1e4 steps. The robust scheme (dg0_upwind + backward Euler) must stay positive and
-bounded by the data (discrete maximum principle of its M-matrix), and every run closes its mass balance.
+sharp initial fronts, 1e4 steps. The robust schemes (dg0_upwind: M-matrix; p1_fct: M-matrix low-order
+step plus limited antidiffusion) must stay positive and bounded by the data; every run closes its mass
+balance. p1_galerkin is only required to stay finite and conservative there.
 """
 import math
 
@@ -21,10 +22,11 @@ def assert_balance(tr, m0, scale=1.0):
 
 @pytest.mark.parametrize("cell_peclet", [1e2, 1e3, 1e4])
 @pytest.mark.parametrize("courant", [0.5, 5.0])
-def test_dg0_positive_and_bounded_at_high_cell_peclet(cell_peclet, courant):
+@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_fct"])
+def test_robust_schemes_positive_and_bounded_at_high_cell_peclet(scheme, cell_peclet, courant):
     n, length, v, kf, kt = 100, 1.0, 1.0, 0.5, 2.0
     h = length / n
-    _, tr = column_transport(n, length, v, v * h / cell_peclet, "dg0_upwind", k_f=kf, k_t=kt)
+    _, tr = column_transport(n, length, v, v * h / cell_peclet, scheme, k_f=kf, k_t=kt)
     # sharp initial front: upper half full of free fines at equilibrium with trapped ones
     upper = lambda x: (x[0] > 0.5 * length).astype(float)  # noqa: E731
     tr.set_state(cf=upper, ct=lambda x: kf / kt * upper(x))
@@ -39,10 +41,11 @@ def test_dg0_positive_and_bounded_at_high_cell_peclet(cell_peclet, courant):
     assert_balance(tr, m0)
 
 
-def test_dg0_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion():
+@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_fct"])
+def test_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion(scheme):
     # r-z strip on triangles, RT1 flux: the discrete flux is divergence free, so no new extrema appear
     domain = strip_rz(8, 32, 0.25, 1.0, axisymmetric=True, quadrilateral=False)
-    tr = FinesTransport(domain, "dg0_upwind", trapping=True, dispersion=True, transverse_dispersion=True)
+    tr = FinesTransport(domain, scheme, trapping=True, dispersion=True, transverse_dispersion=True)
     tr.set_coefficients(uniform_flux(domain, 0.4), 0.4, 1.0, delta_L=3e-6, delta_T=1e-6, l_f=2.0, l_t=0.5)
     tr.set_inlet({"inlet": 1.0})
     tr.set_state(cf=lambda x: ((x[1] > 0.4) & (x[1] < 0.6) & (x[0] < 0.1)).astype(float))  # sharp block
@@ -54,7 +57,7 @@ def test_dg0_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion():
     assert_balance(tr, m0)
 
 
-@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin"])
+@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin", "p1_fct"])
 def test_stiff_exchange_tau_over_dt_1e_minus_6(scheme):
     # tau_f = tau_t = 1e-8 s, dt = 1e-2 s: local equilibrium Ct = (k_f/k_t) Cf must hold after each step
     n, v, kf, kt, dt = 100, 1.0, 1e8, 1e8, 1e-2
@@ -63,7 +66,7 @@ def test_stiff_exchange_tau_over_dt_1e_minus_6(scheme):
     for _ in range(60):
         info = tr.step(dt)
         assert np.all(np.isfinite(tr.Cf.x.array)) and np.all(np.isfinite(tr.Ct.x.array))
-        if scheme == "dg0_upwind":
+        if scheme != "p1_galerkin":
             assert info.cf_min >= 0.0 and info.ct_min >= 0.0
             assert info.cf_max <= 1 + 1e-12 and info.ct_max <= 1 + 1e-12
     # local equilibrium to O(tau/dt) relative to the O(1) values
@@ -87,7 +90,7 @@ def test_irreversible_stiff_trapping_stays_positive():
     assert_balance(tr, 0.0, scale=1e6 * 0.05)
 
 
-@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin"])
+@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin", "p1_fct"])
 def test_ten_thousand_steps_no_error_growth(scheme):
     # inflow of concentration 1 for 1e4 steps (100 column volumes): the exact long-time state is uniform
     # Cf = 1, Ct = k_f/k_t, which both schemes reproduce exactly; the error must decay and stay at round-off
@@ -96,7 +99,7 @@ def test_ten_thousand_steps_no_error_growth(scheme):
     errors = np.empty(10_000)
     for i in range(errors.size):
         info = tr.step(0.01)
-        if scheme == "dg0_upwind":
+        if scheme != "p1_galerkin":
             assert info.cf_min >= 0.0 and info.ct_min >= 0.0
         errors[i] = max(np.max(np.abs(tr.Cf.x.array - 1.0)), np.max(np.abs(tr.Ct.x.array - kf / kt)))
     assert errors[-1] < 1e-12

@@ -41,7 +41,8 @@ def test_talbot_and_de_hoog_agree():
     assert np.allclose(a, b, atol=1e-9)
 
 
-@pytest.mark.parametrize("scheme, dt_per_h, order", [("p1_galerkin", 0.5, 2.0), ("dg0_upwind", 1.0, 1.0)])
+@pytest.mark.parametrize("scheme, dt_per_h, order", [("p1_galerkin", 0.5, 2.0), ("dg0_upwind", 1.0, 1.0),
+                                                     ("p1_fct", 0.5, 1.0)])
 def test_outlet_breakthrough_converges_to_laplace_solution(reference, scheme, dt_per_h, order):
     errors = []
     for n in (100, 200):

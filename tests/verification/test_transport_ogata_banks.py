@@ -40,6 +40,21 @@ def test_dg0_upwind_first_order_in_h():
     assert np.all(np.diff(r) > 0) and 0.88 < r[-1] < 1.1, r
 
 
+def test_p1_fct_first_order_bounded():
+    # backward Euler limits the FCT scheme to first order in dt; at dt = h/4 the rate is ~0.97 (observed)
+    errors = []
+    for n in (50, 100, 200, 400):
+        _, tr = column_transport(n, L, V, D, "p1_fct")
+        for _ in range(round(T * 4 * n)):
+            info = tr.step(0.25 / n)
+            assert info.cf_min >= 0.0 and info.cf_max <= 1.0 + 1e-13
+        assert abs(tr.balance_error(0.0)) <= BALANCE_TOL * tr.cumulative_inflow
+        exact = analytic.flux_inlet_semi_infinite(depth_of_dofs(tr, L), T, V, D)
+        errors.append(np.max(np.abs(tr.Cf.x.array - exact)))
+    r = rates(errors)
+    assert np.all(np.abs(r - 1.0) < 0.1), r
+
+
 @pytest.mark.parametrize("time_scheme", ["tr_bdf2", "crank_nicolson"])
 def test_p1_galerkin_second_order_in_h(time_scheme):
     # cell Peclet 2 .. 0.25 and dt = h/2: both errors O(h^2)

@@ -9,6 +9,7 @@ Protocol (per skeleton, C, seed):
   3. ``micro.coupled.run_coupled`` with the config's fluid, fines, contact and run settings; the
      macroscopic gradient has magnitude ``forcing.pressure_gradient`` along -x (flow along +x);
      with ``gravity`` in the effects the buoyant weight acts along -z (transverse to the flow);
+     samples every transit/10 (at least 50 samples per run);
   4. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
      / Phi from the run itself (q averaged over every step), trapped-state threshold
      ``statistics.speed_threshold_over_vw`` v_w and window ``statistics.window_over_transit``
@@ -30,6 +31,7 @@ from micro.statistics import trajectory_statistics
 from micro.triangulation import periodic_power_triangulation
 
 SAMPLES_PER_TRANSIT = 10
+MIN_SAMPLES = 50
 NONREGULAR_TOLERANCE = 0.05
 CHECK_EVERY = 10
 RATE_REFRESH_EVERY = 10
@@ -68,7 +70,7 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
                       fine_density=cfg.fines.density, pressure_gradient=G,
                       stiffness=cfg.contact.stiffness, damping=cfg.contact.damping, gravity=gravity,
                       dt_safety=cfg.run.dt_safety, duration=duration,
-                      sample_every=transit0 / SAMPLES_PER_TRANSIT, seed=seed,
+                      sample_every=min(transit0 / SAMPLES_PER_TRANSIT, duration / MIN_SAMPLES), seed=seed,
                       nonregular_tolerance=NONREGULAR_TOLERANCE, check_every=CHECK_EVERY,
                       rate_refresh_every=RATE_REFRESH_EVERY, progress=progress)
     t3 = time.perf_counter()

@@ -204,3 +204,57 @@ def test_lean_flow_path_equals_flow_module(fcc_fines):
         scale = np.abs(ref).max()
         assert np.abs(lean.forces - ref).max() < 1e-10 * scale
         assert np.allclose(lean.q, ref_sol.q, rtol=1e-10, atol=1e-10 * np.abs(ref_sol.q).max())
+
+
+def test_dry_driver_matches_dem_integrator(fcc_fines):
+    """run_coupled without fluid integrates exactly like micro.dem (same velocity-Verlet steps,
+    bitwise), so the DEM verification (energy, momentum) carries over to the coupled driver."""
+    from micro import dem
+
+    pk = fcc_fines
+    nc = pk.n_coarse
+    kw = base_kw(coupling=False, duration=4e-4, sample_every=4e-4)
+    # give the fines motion through an initial overlap-free state and gravity
+    res = cp.run_coupled(pk, **{**kw, "gravity": [0.0, 0.0, -9.81]})
+    d = dem.Dem(pk.centers[nc:], pk.radii[nc:], pk.centers[:nc], pk.radii[:nc], pk.box, 2650.0,
+                dem.ContactLaw(1e3, 0.1),
+                body_force=(2650.0 - 1000.0) * 4 / 3 * np.pi * pk.radii[nc:, None] ** 3
+                * np.array([0.0, 0.0, -9.81]))
+    d.run(res.counts["steps"], res.dt)
+    assert np.array_equal(res.positions[-1], d.upos)
+    assert np.array_equal(res.velocities[-1], d.vel)
+
+
+def test_gravity_is_buoyant_weight(fcc_fines):
+    """Without fluid coupling, gravity accelerates free fines by (1 - rho_w / rho_f) g exactly
+    (buoyant weight: the PFV pressure is the excess over hydrostatic)."""
+    res = cp.run_coupled(fcc_fines, **base_kw(coupling=False, gravity=[0.0, 0.0, -9.81],
+                                              duration=2e-4, sample_every=1e-4))
+    t = res.times[-1]
+    assert res.counts["max_contacts"] == 0
+    expect = (1.0 - 1000.0 / 2650.0) * -9.81 * t
+    assert np.allclose(res.velocities[-1][:, 2], expect, rtol=1e-12)
+
+
+def test_transport_point_tiny_config():
+    """transport_point end to end on a tiny configuration (1 FCC cell, 0.3 transit times):
+    returns the keys the sweep needs, finite lambda and delta with standard errors, counts."""
+    import dataclasses
+
+    from micro.sweep_config import load_sweep_config
+    from micro.transport_point import transport_point
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    cfg = load_sweep_config(root / "tables" / "default_sweep.yaml")
+    cfg = dataclasses.replace(cfg, box=tuple((k, 1) if k != "RND" else (k, v) for k, v in cfg.box),
+                              run=dataclasses.replace(cfg.run, duration_over_transit=0.3))
+    r = transport_point("FCC", 0.02, 0, cfg)
+    for k in ("kappa_over_d2", "n_fines", "n_coarse", "porosity", "porosity_clean", "stats",
+              "duration_over_transit", "n_retriangulations", "n_trapping_events", "timings"):
+        assert k in r
+    st = r["stats"]
+    assert np.isfinite(st["lam"]) and np.isfinite(st["lam_se"]) and st["lam_se"] > 0
+    assert np.isfinite(st["delta"]) and np.isfinite(st["delta_se"])
+    assert r["n_fines"] > 10 and r["n_retriangulations"] >= 1
+    assert 0.2 < r["duration_over_transit"] < 0.4

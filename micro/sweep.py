@@ -208,8 +208,16 @@ def _execute(task: _Task) -> dict:
     return rec
 
 
-def _worker_lost(task: _Task, e: BaseException) -> dict:
-    """Failed record for a point whose worker process died; stored like any failure."""
+def _worker_lost(task: _Task, e: BaseException, since: float) -> dict:
+    """Failed record for a point whose worker process died; stored like any failure.
+
+    A broken pool also fails futures whose point did finish (result not delivered): the record the
+    worker stored during this sweep (modified after `since`, a time.time()) is then used.
+    """
+    p = Path(task.folder) / f"{point_name(task.skeleton, task.C, task.seed)}.json"
+    done = _load_done(Path(task.folder), task.cfg, task.skeleton, task.C, task.seed)
+    if done is not None and p.stat().st_mtime >= since:
+        return done
     rec = dict(skeleton=task.skeleton, C=task.C, seed=task.seed, status="failed",
                fingerprint=task.cfg.physics_fingerprint(task.skeleton), effects=list(task.cfg.effects),
                reason=f"worker lost: {type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}")
@@ -382,6 +390,7 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
               progress: bool | None = None) -> SweepResult:
     """Run (or resume) the sweep, write the table and the plots; see the module docstring."""
     t_start = time.perf_counter()
+    wall_start = time.time() - 1.0  # margin for coarse file-system timestamps
     jobs = cfg.jobs if jobs is None else jobs
     fn = point_fn or default_point_function(cfg)
     folder = points_dir(cfg.output)
@@ -418,7 +427,7 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
                         try:
                             records.append(f.result())
                         except Exception as e:  # noqa: BLE001 - a worker died (crash, memory, ...)
-                            records.append(_worker_lost(task_of[f], e))
+                            records.append(_worker_lost(task_of[f], e, wall_start))
                         bar.update()
             finally:
                 ex.shutdown(wait=True, cancel_futures=True)

@@ -44,7 +44,7 @@ def _log_call(sk, C, seed):
 
 def fake_flow(sk, C, seed, cfg):
     _log_call(sk, C, seed)
-    if os.environ.get("FAKE_CRASH") == f"seed={seed}":
+    if seed == 2 and (cfg.output.parent / "CRASH").exists():  # (env would not reach forkserver workers)
         os._exit(3)  # the worker process dies without a Python exception
     phi0 = PHI0[sk]
     T0 = carman_T0(KAPPA0, phi0)
@@ -161,18 +161,19 @@ def test_failures_are_recorded_and_resume_recomputes_only_them(cfg_path, tmp_pat
     assert r4.computed == 30
 
 
-def test_dead_worker_fails_its_points_only(cfg_path, monkeypatch):
-    monkeypatch.setenv("FAKE_CRASH", "seed=2")
+def test_dead_worker_fails_its_points_only(cfg_path):
     cfg = load_sweep_config(cfg_path)
+    cfg.output.parent.mkdir(parents=True)
+    (cfg.output.parent / "CRASH").touch()
     r = run_sweep(cfg, point_fn=fake_flow, jobs=2, plots=False)
     # a dead worker breaks the pool: its points and the ones still queued fail; none is lost silently
     assert r.failures and all("worker lost" in f for f in r.failures)
     ok = list(points_dir(cfg.output).glob("*[0-9].json"))
     bad = list(points_dir(cfg.output).glob("*.failed.json"))
-    assert len(ok) + len(bad) == 30
-    monkeypatch.delenv("FAKE_CRASH")
+    assert len(ok) + len(bad) == 30 and len(bad) >= 1
+    (cfg.output.parent / "CRASH").unlink()
     r2 = run_sweep(cfg, point_fn=fake_flow, resume=True, plots=False)
-    assert r2.failures == [] and r2.computed == len(bad)
+    assert r2.failures == [] and r2.computed == len(bad) and r2.resumed == len(ok)
 
 
 def test_interrupted_cli_loses_nothing(cfg_path, tmp_path):

@@ -40,6 +40,9 @@ Executors: ``--jobs 1`` runs in-process; ``--jobs N`` uses a ProcessPoolExecutor
 ``mpiexec -n N+1 python -m mpi4py.futures -m micro.sweep SWEEP.yaml --executor mpi`` (workers are
 the other ranks).  The points folder must be on a shared file system.
 
+Also written: ``<stem>.run.json`` (wall and compute time per skeleton, machine, counts).
+``--dry-run`` validates the config and lists the points without running anything.
+
 Exit codes: 0 ok, 1 some points failed (or a point module cannot be imported: checked before any
 point runs), 2 invalid config or command line (one line, no traceback), 130 interrupted.  ``--quick`` uses the config's ``quick`` section and writes ``<stem>_quick.h5``.
 """
@@ -448,7 +451,39 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
             except Exception as e:  # noqa: BLE001 - the table is written; a plot problem is reported
                 out.warnings.append(f"plots not written: {type(e).__name__}: {e}")
     out.wall_time_s = time.perf_counter() - t_start
+    if out.table is not None:
+        _write_json(cfg.output.with_name(cfg.output.stem + ".run.json"),
+                    _run_record(cfg, records, out, jobs, executor))
     return out
+
+
+def _machine() -> dict:
+    import platform
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return dict(host=platform.node(), cpu=cpu, cores=os.cpu_count(), system=platform.platform(),
+                python=platform.python_version())
+
+
+def _run_record(cfg: SweepConfig, records: list[dict], out: SweepResult, jobs: int, executor: str) -> dict:
+    """Provenance of this invocation (written beside the table as <stem>.run.json)."""
+    per_sk: dict = {}
+    for r in records:
+        d = per_sk.setdefault(r["skeleton"], {"points": 0, "compute_time_s": 0.0})
+        d["points"] += 1
+        d["compute_time_s"] += float(r.get("wall_time_s", 0.0))
+    return _jsonable(dict(
+        table=str(cfg.output), config=str(cfg.source), wall_time_s=out.wall_time_s,
+        compute_time_s=sum(d["compute_time_s"] for d in per_sk.values()), per_skeleton=per_sk,
+        computed=out.computed, resumed=out.resumed, failed=len(out.failures), jobs=jobs,
+        executor=executor if jobs > 1 or executor == "mpi" else "serial", machine=_machine(),
+        finished=time.strftime("%Y-%m-%dT%H:%M:%S%z")))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -469,6 +504,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="process pool on this machine, or mpi4py.futures (under mpiexec)")
     p.add_argument("--output", default=None, help="table path (overrides the config `output`)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--dry-run", action="store_true", help="validate, list the number of points, run nothing")
     p.add_argument("--point-function", default=None, metavar="MODULE:FUNC",
                    help="replace the point function fn(skeleton, C, seed, config) (tests, extensions)")
     return p
@@ -495,6 +531,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{prog}: error: --output must end in .h5, got {args.output!r}", file=sys.stderr)
             return 2
         cfg = replace(cfg, output=Path(args.output).resolve())
+    if args.dry_run:
+        folder = points_dir(cfg.output)
+        n_done = sum(_load_done(folder, cfg, *pt) is not None for pt in cfg.points()) if folder.is_dir() else 0
+        print(f"{prog}: {len(cfg.points())} points ({n_done} already done) -> {cfg.output}")
+        for sk in cfg.skeletons:
+            print(f"  {sk}: box {cfg.box_for(sk)}, C = {list(cfg.concentrations_for(sk))}, "
+                  f"seeds {list(cfg.seeds)}")
+        return 0
     fn = None
     if args.point_function:
         try:

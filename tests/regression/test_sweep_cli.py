@@ -118,6 +118,8 @@ def test_flow_sweep_table_matches_points_and_fit(cfg_path):
         assert t.box == "fake box 3" if sk == "FCC" else t.box == "fake box 6.0"
     recs = sorted(points_dir(cfg.output).glob("*.json"))
     assert len(recs) == 30 and json.loads(recs[0].read_text())["status"] == "ok"
+    run = json.loads(cfg.output.with_name("t.run.json").read_text())
+    assert run["computed"] == 30 and run["per_skeleton"]["FCC"]["points"] == 15 and run["machine"]["cores"] >= 1
 
 
 def test_jobs_and_serial_give_identical_tables(cfg_path, tmp_path):
@@ -198,6 +200,13 @@ def test_interrupted_cli_loses_nothing(cfg_path, tmp_path):
     assert f"({30 - done} computed, {done} resumed, 0 failed)" in r.stdout
     # every point ran once, except at most the one in flight when interrupted
     assert 30 <= len(list(log.iterdir())) <= 31
+
+
+def test_dry_run_lists_points(cfg_path, capsys):
+    assert main([str(cfg_path), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "30 points (0 already done)" in out and "RND: box 6.0" in out
+    assert not points_dir(cfg_path.parent / "out" / "t.h5").exists()
 
 
 def test_quick_option_shrinks_and_renames(cfg_path):

@@ -12,11 +12,20 @@ rounding), as the singular periodic pressure system requires.  The rates enter t
 the flow system, whose factorisation is reused while the triangulation stays valid; drag on the
 fines emerges from the pressure field; the PFV forces act on the fines every step.
 
-Validity of a reused triangulation (checked every ``check_every`` steps, O(cells)): every cell keeps
-its orientation (no inverted tetrahedron) and is locally regular (no vertex of a neighbour cell has
-negative power distance to the cell's orthosphere); local regularity everywhere implies the
-triangulation is still the regular one.  The triangulation is rebuilt when either fails or after
-``retriangulate_every`` steps; the counts are reported.
+Between rebuilds the PFV geometry (conductances, facet areas, force factors) stays that of the
+build, so the factorisation is reused; only the volume rates follow the moving fines (their
+geometric part, the void-volume gradients, is refreshed every ``rate_refresh_every`` steps).
+
+Validity of a reused triangulation: every cell keeps its orientation (no inverted tetrahedron;
+tested every step, it is a by-product of the volume rates) and is locally regular (no vertex of a
+neighbour cell has negative power distance to the cell's orthosphere; tested every ``check_every``
+steps, O(cells)); local regularity everywhere implies the triangulation is still the regular one.
+The triangulation is rebuilt on an inversion, when the non-regular faces exceed
+``nonregular_tolerance`` (0 = strict), after a maximum fine displacement or after
+``retriangulate_every`` steps; the counts per reason are reported.
+
+Fluid forces use :class:`LeanFlow`, the per-step path of ``micro.pfv_flow.FlowSystem.solve`` +
+``sphere_forces`` for a fixed gradient (same equations, verified equal to rounding).
 """
 from __future__ import annotations
 
@@ -602,7 +611,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 dt_safety: float = 0.2, duration: float, sample_every: float, seed: int = 0,
                 retriangulate_every: int | None = None, check_every: int = 1,
                 nonregular_tolerance: float = 0.0, max_displacement: float | None = None,
-                rate_refresh_every: int = 1, frozen=None, coupling: bool = True, record_forces: bool = False,
+                rate_refresh_every: int = 1, frozen=None, initial_velocities=None,
+                coupling: bool = True, record_forces: bool = False,
                 solver: str = "auto", dt: float | None = None, volume_rate: str = "void",
                 progress=None) -> CoupledResult:
     """Coupled DEM-PFV run of the fines of ``packing`` (micro.packing.Packing; coarse spheres fixed).
@@ -621,7 +631,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     ``rate_refresh_every`` steps (1: exact every step) and right after a rebuild; inversion is
     checked every step.  ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors,
     the fluid volume the mass balance is about) or "tet" (rate of the tetrahedron volume only, as
-    YADE's FlowEngine does).  ``frozen``: indices of fines held fixed.  ``coupling=False``: no fluid (dry DEM, for
+    YADE's FlowEngine does).  ``frozen``: indices of fines held fixed; ``initial_velocities``
+    (F,3) [m/s] (default at rest).  ``coupling=False``: no fluid (dry DEM, for
     tests and benchmarks).  ``seed`` is recorded (the run itself is deterministic).
     """
     t_start = time.perf_counter()
@@ -643,7 +654,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     if gravity is not None and np.any(np.asarray(gravity) != 0):
         body = (fine_density - fluid_density) * vf[:, None] * np.asarray(gravity, dtype=float)[None, :]
     dem = Dem(centers[nc:], radii[nc:], centers[:nc], radii[:nc], box, fine_density,
-              ContactLaw(stiffness, damping), body_force=body)
+              ContactLaw(stiffness, damping), body_force=body, fine_vel=initial_velocities)
     if frozen is not None:
         dem.freeze(np.asarray(frozen))
     dt_crit = dem.critical_time_step()

@@ -258,3 +258,25 @@ def test_transport_point_tiny_config():
     assert np.isfinite(st["delta"]) and np.isfinite(st["delta_se"])
     assert r["n_fines"] > 10 and r["n_retriangulations"] >= 1
     assert 0.2 < r["duration_over_transit"] < 0.4
+
+
+def test_retriangulation_policy_and_gradient_reuse(fcc_fines):
+    """Strict policy (no non-regular face tolerated) rebuilds for lost regularity, and reusing the
+    void-volume gradients for 10 steps changes the trajectories by less than 1e-3 of the
+    displacement over the run (measured 2e-5; fines start at 0.05 m/s, ~1e-3 r_f per step), and
+    the strict and the loose policy differ by less than 1e-2 (measured 8e-4)."""
+    v0 = 0.05 * np.random.default_rng(5).normal(size=(fcc_fines.n_fines, 3))
+    kw = base_kw(duration=6e-4, initial_velocities=v0)
+    strict = cp.run_coupled(fcc_fines, **kw, nonregular_tolerance=0.0)
+    assert strict.counts["retri_nonregular"] >= 1
+    assert strict.counts["retriangulations"] == 1 + sum(
+        strict.counts[k] for k in ("retri_inverted", "retri_nonregular", "retri_displacement",
+                                   "retri_interval"))
+    loose = cp.run_coupled(fcc_fines, **kw, nonregular_tolerance=1.0)
+    reuse = cp.run_coupled(fcc_fines, **kw, nonregular_tolerance=1.0, rate_refresh_every=10)
+    d_exact = loose.positions[-1] - loose.positions[0]
+    d_reuse = reuse.positions[-1] - reuse.positions[0]
+    assert np.abs(d_reuse - d_exact).max() < 1e-3 * np.abs(d_exact).max()
+    # the strict and loose runs differ only by the frozen geometry between rebuilds
+    d_strict = strict.positions[-1] - strict.positions[0]
+    assert np.abs(d_strict - d_exact).max() < 1e-2 * np.abs(d_exact).max()

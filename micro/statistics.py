@@ -17,7 +17,8 @@ Estimators (all lengths and times in SI, or any consistent units):
   compared with a threshold (both are parameters).  Choose the window so that the free displacement
   beats the dispersive noise, |v| w >> sqrt(2 D w) (w >> 2 delta / lambda^2 / |v_w| roughly), and
   the threshold at a fraction of the free speed; periods shorter than ~w/2 are not resolved.
-* durations: a transition between consecutive samples is placed at their mid-time.  Rates are the
+* durations: counted over the same fit window as v_p and D (the classification itself uses the
+  whole record).  A transition between consecutive samples is placed at their mid-time.  Rates are the
   exponential maximum-likelihood estimates with right-censoring: rate = (number of exits from the
   state) / (total time spent in the state).  The period cut by the end of the record contributes its
   exposure but no event (censored); the period cut by the start is used in the same way (valid for
@@ -298,7 +299,12 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, speed_thres
     xi = along_flow(positions, flow_dir)
     v_p, v_p_se = advective_velocity(times, xi, fit_start_fraction)
     D, D_se = dispersion_coefficient(times, xi, fit_start_fraction, n_bootstrap, seed)
-    tp = trapping_periods(times, classify_trapped(times, positions, speed_threshold, window))
+    # classify on the whole record (windows need context), count in the fit window only: the initial
+    # transient (fines inserted at rest, arches not yet formed) is not a stationary trapping process;
+    # by memorylessness, cutting the record at t_fit leaves the exponential MLE valid
+    m = _fit_mask(times, fit_start_fraction)
+    trapped = classify_trapped(times, positions, speed_threshold, window)
+    tp = trapping_periods(times[m], trapped[m])
     trap = _trap_summary(tp.n_trap_events, tp.n_release_events, tp.free_exposure, tp.trapped_exposure,
                          tp.free_durations, tp.trapped_durations, v_p, v_p_se)
     return TrajectoryStats(v_w=float(v_w), v_p=v_p, v_p_se=v_p_se, lam=v_p / v_w, lam_se=v_p_se / v_w,

@@ -46,7 +46,8 @@ def test_telegraph_recovers_all_parameters(trapped_run):
     # the errors are meaningful, not huge: ~2% on tau (3000 events), ~20% on D (60 fines)
     assert st.tau_f_se / st.tau_f < 0.03 and st.D_se / st.D < 0.3
     # exposures add up to the observed time; exponential lifetimes pass the KS check
-    assert st.free_exposure + st.trapped_exposure == pytest.approx(60 * 1500.0, rel=1e-12)
+    # (counted over the fit window: the last 80% of the record)
+    assert st.free_exposure + st.trapped_exposure == pytest.approx(60 * 0.8 * 1500.0, rel=1e-12)
     assert st.ks_free_p > 1e-3 and st.ks_trapped_p > 1e-3
 
 

@@ -138,7 +138,9 @@ class FinesTransport:
         self.cumulative_inflow = 0.0
         self.cumulative_outflow = 0.0
         self.cumulative_source = 0.0
-        self.counts = {"steps": 0, "matrix_assemblies": 0, "factorisations": 0, "linear_solves": 0}
+        self.counts = {"steps": 0, "matrix_assemblies": 0, "factorisations": 0, "linear_solves": 0,
+                       "reassemblies_skipped": 0}
+        self._signature = None
         self._inlets: dict[str, InletValue] = {}
         self._sources = (None, None)
         self._forms_ready = False
@@ -263,7 +265,8 @@ class FinesTransport:
     # ------------------------------------------------------------------ public setup API
     def set_coefficients(self, q_w: "fem.Function", porosity, lam, delta_L=None, delta_T=None,
                          l_f=None, l_t=None) -> None:
-        """Set (or update) the flow and the material coefficients; reassembles the transport operator.
+        """Set (or update) the flow and the material coefficients; reassembles the transport operator only
+        when some value changed (otherwise the matrices and the factorisation are reused).
 
         q_w: Darcy flux Function (RT/BDM or DG0 vector); porosity, lam, delta_L [m], delta_T [m], l_f [m]
         (inf = no trapping), l_t [m]: DG0 Functions or numbers. Lengths for an effect that is off are ignored.
@@ -276,6 +279,7 @@ class FinesTransport:
             raise TransportSettingsError("trapping is on but l_f / l_t were not given")
         if not self._forms_ready or q_w.function_space.ufl_element() != self._q.function_space.ufl_element():
             self._build_forms(q_w.function_space)
+            self._signature = None
         self._assign(self._q, q_w)
         self._assign(self._phi, porosity)
         self._assign(self._lam, lam)
@@ -297,6 +301,16 @@ class FinesTransport:
             kf, kt = exchange.exchange_rates(self.cell_speed(), lf, lt)
             self._kf.x.array[:] = kf
             self._kt.x.array[:] = kt
+        data = [f.x.array for f in (self._q, self._phi, self._lam) if f is not None]
+        if self.dispersion:
+            data += [self._dL.x.array] + ([self._dT.x.array] if self._dT is not None else [])
+        if self.trapping:
+            data += [self._kf.x.array, self._kt.x.array]
+        signature = np.concatenate(data)
+        if self._signature is not None and np.array_equal(signature, self._signature):
+            self.counts["reassemblies_skipped"] += 1  # same coefficients: matrices and factorisation reused
+            return
+        self._signature = signature
         self._assemble_operator()
 
     def cell_speed(self) -> np.ndarray:

@@ -81,3 +81,16 @@ def test_checkpoint_restore_repeats_a_step_exactly():
     tr.step(0.05)
     assert (tr.Cf.x.array == first[0]).all() and (tr.Ct.x.array == first[1]).all()
     assert tr.cumulative_outflow == first[2]
+
+
+def test_unchanged_coefficients_reuse_matrices():
+    domain, tr = column_transport(30, 1.0, 1.0, 0.01, "dg0_upwind", k_f=1.0, k_t=2.0)
+    from macro.transport_setup import uniform_flux
+    q = uniform_flux(domain, 0.4)
+    tr.step(0.01)
+    tr.set_coefficients(q, 0.4, 1.0, delta_L=0.01, l_f=1.0, l_t=0.5)  # the same values again
+    tr.step(0.01)
+    assert tr.counts["matrix_assemblies"] == 1 and tr.counts["factorisations"] == 1
+    tr.set_coefficients(q, 0.4, 1.0, delta_L=0.02, l_f=1.0, l_t=0.5)  # a change is picked up
+    tr.step(0.01)
+    assert tr.counts["matrix_assemblies"] == 2 and tr.counts["factorisations"] == 2

@@ -11,7 +11,7 @@
 # T = a sqrt(C) above C0 with a = 5, C0 = 0.04 (T0 = a sqrt(C0) = 1, continuous); lambda, delta, l_f, l_t of the
 # order the seed's Fig. 3 reports for random packings (lambda ~ 0.6, delta ~ d, no trapping in the bed).
 name: oedo-permeameter
-geometry: {kind: oedo_permeameter, axisymmetric: true, mesh_size: 0.006, ring_refinement: 0.5,
+geometry: {kind: oedo_permeameter, axisymmetric: true, mesh_size: 0.008, ring_refinement: 0.5,
            tube_diameter: 0.279, bucket_diameter: 0.209, bed_height: 0.200, ring_height: 0.150}
 materials:
   bed:
@@ -38,6 +38,7 @@ boundaries:
   inlet:  {head: 0.45, C_free: 0.0}
   outlet: {head: 0.0}
 fluid: {viscosity: 1.0e-3, density: 1000.0, gravity: 9.81}
-effects: [flow]
+effects: [flow, permeability_feedback, advection, dispersion, trapping]
+time: {end: 10.0, dt_initial: 1.0e-2, output_every: 0.5}
 numerics: {preset: balanced}
 output: {format: vtx, profiles: [{name: mid_ring, r: 0.122}, {name: axis, r: 0.0}]}

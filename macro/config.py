@@ -14,7 +14,8 @@ EFFECTS = ("flow", "permeability_feedback", "advection", "dispersion", "trapping
 LAW_NAMES = ("kappa", "lambda", "delta", "delta_T", "l_f", "l_t")
 LAW_FORMS = ("constant", "tabulated", "kozeny_carman")
 FLOW_DISCRETISATIONS = ("p1", "mixed")
-TRANSPORT_SCHEMES = ("dg0_upwind", "supg_p1")
+TRANSPORT_SCHEMES = ("dg0_upwind", "p1_galerkin")  # macro.transport.SCHEMES
+TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")  # macro.transport.TIME_SCHEMES
 OUTSIDE_TABLE = ("clamp", "error", "fit")
 TABLE_SAMPLES = ("nominal", "lower", "upper")
 OUTPUT_FORMATS = ("vtx", "xdmf")
@@ -23,7 +24,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # chosen from benchmarks/flow_accuracy_cost.py and benchmarks/transport_accuracy_cost.py (see docs/)
     "fast": {"flow": "p1", "transport": "dg0_upwind", "coupling_tol": 1e-3, "coupling_max_iter": 5, "cfl": 2.0},
     "balanced": {"flow": "mixed", "transport": "dg0_upwind", "coupling_tol": 1e-4, "coupling_max_iter": 8, "cfl": 1.0},
-    "accurate": {"flow": "mixed", "transport": "supg_p1", "coupling_tol": 1e-6, "coupling_max_iter": 15, "cfl": 0.5},
+    "accurate": {"flow": "mixed", "transport": "p1_galerkin", "coupling_tol": 1e-6, "coupling_max_iter": 15, "cfl": 0.5},
 }
 
 DIRECT_SOLVER = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
@@ -93,6 +94,7 @@ class Numerics:
     preset: str = "balanced"
     flow: str = "mixed"
     transport: str = "dg0_upwind"
+    time_scheme: str | None = None  # None: the scheme's default (backward_euler for dg0, tr_bdf2 for p1)
     cfl: float = 1.0
     coupling_tol: float = 1e-4
     coupling_max_iter: int = 8
@@ -351,12 +353,13 @@ def _petsc(sec: Section, name: str, default: dict[str, Any]) -> dict[str, Any]:
 
 
 def _numerics(sec: Section) -> Numerics:
-    sec.reject_unknown(("preset", "flow", "transport", "cfl", "coupling_tol", "coupling_max_iter", "porosity_min",
+    sec.reject_unknown(("preset", "flow", "transport", "time_scheme", "cfl", "coupling_tol", "coupling_max_iter", "porosity_min",
                         "flow_petsc", "transport_petsc"))
     preset = sec.string("preset", "balanced", choices=PRESETS)
     p = PRESETS[preset]
     return Numerics(preset=preset, flow=sec.string("flow", p["flow"], choices=FLOW_DISCRETISATIONS),
                     transport=sec.string("transport", p["transport"], choices=TRANSPORT_SCHEMES),
+                    time_scheme=sec.string("time_scheme", choices=TIME_SCHEMES) if sec.has("time_scheme") else None,
                     cfl=sec.number("cfl", p["cfl"], low=0.0, low_open=True),
                     coupling_tol=sec.number("coupling_tol", p["coupling_tol"], low=0.0, low_open=True),
                     coupling_max_iter=sec.integer("coupling_max_iter", p["coupling_max_iter"], low=1),

@@ -90,3 +90,24 @@ def history_plot(path: Path, columns: dict[str, np.ndarray], t_key: str, groups:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def profile_plot(path: Path, rows: list[list], title: str) -> None:
+    """Sand content along each vertical: initial (dashed) and final (solid), as the seed's Fig. 2."""
+    names = list(dict.fromkeys(r[1] for r in rows))
+    times = sorted({r[0] for r in rows})
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    for i, name in enumerate(names):
+        color = f"C{i}"
+        for t, style in ((times[0], "--"), (times[-1], "-")):
+            sel = [r for r in rows if r[1] == name and r[0] == t]
+            ax.plot([r[5] for r in sel], [r[3] for r in sel], style, color=color,
+                    label=f"{name} (r = {sel[0][2]:.3f} m), t = {t:.3g} s" if sel else None)
+    ax.set_xlabel("sand content s = dry mass of sand / dry mass of sample [-]")
+    ax.set_ylabel("z [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

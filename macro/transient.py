@@ -1,0 +1,356 @@
+"""The transient run: free/trapped fines transport coupled with Darcy flow through kappa(C) (DESIGN 2).
+
+Each step: C -> kappa(C) -> Darcy -> v_w, v_p, D, tau -> transport, iterated (Picard) until the change of C
+between two passes is below numerics.coupling_tol (relative to max C), at most coupling_max_iter passes
+(1 = coefficients lagged at the start of the step). Without permeability_feedback Darcy is solved once.
+Adaptive steps (macro.timestep) with CFL, kappa-change and iteration limits; a failed step is retried smaller;
+persistent failure stops the run with the last good state written.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from macro.atomic import write_text
+from macro.fem_import import dolfinx
+from macro.fields_io import FieldWriter
+from macro.flow import DarcySolver, FlowSolveError
+from macro.laws import OutsideTableError
+from macro.plots import history_plot
+from macro.profiles import VerticalProbe, sand_content
+from macro.state import update_permeability
+from macro.timestep import AdaptiveTimeStepper, StepControl, TimeStepFailure
+from macro.transport import FinesTransport
+
+fem = dolfinx.fem
+
+
+@dataclass
+class Snapshot:
+    """Transport state at the start of a step, restored when the step is retried."""
+
+    cf: np.ndarray
+    ct: np.ndarray | None
+    t: float
+    inflow: float
+    outflow: float
+    source: float
+
+
+def snapshot(tr: FinesTransport) -> Snapshot:
+    return Snapshot(tr.Cf.x.array.copy(), None if tr.Ct is None else tr.Ct.x.array.copy(), tr.t,
+                    tr.cumulative_inflow, tr.cumulative_outflow, tr.cumulative_source)
+
+
+def restore(tr: FinesTransport, s: Snapshot) -> None:
+    tr.Cf.x.array[:] = s.cf
+    if tr.Ct is not None:
+        tr.Ct.x.array[:] = s.ct
+    tr.t, tr.cumulative_inflow, tr.cumulative_outflow, tr.cumulative_source = s.t, s.inflow, s.outflow, s.source
+
+
+class Coupled:
+    """Ties the Darcy solver, the closures and the transport solver of one simulation."""
+
+    def __init__(self, sim):
+        self.sim = sim
+        case, domain, mats, fields = sim.case, sim.domain, sim.mats, sim.fields
+        self.case = case
+        n = case.numerics
+        self.darcy = DarcySolver(domain, fields.K, sim.heads(), n.flow, n.flow_petsc)
+        self.tr = FinesTransport(domain, n.transport, trapping=case.has("trapping"),
+                                 dispersion=case.has("dispersion"),
+                                 transverse_dispersion=case.has("dispersion") and mats.has("delta_T"),
+                                 time_scheme=n.time_scheme, petsc_options=n.transport_petsc)
+        V0 = fields.C.function_space
+        self._cell_space = V0
+        self.coef = {"lam": fem.Function(V0, name="lambda")}
+        if case.has("dispersion"):
+            self.coef["delta"] = fem.Function(V0, name="delta")
+            if mats.has("delta_T"):
+                self.coef["delta_T"] = fem.Function(V0, name="delta_T")
+        if case.has("trapping"):
+            self.coef["l_f"] = fem.Function(V0, name="l_f")
+            self.coef["l_t"] = fem.Function(V0, name="l_t")
+        init = fem.Function(V0)
+        init.x.array[:] = mats.C_free0
+        self.tr.set_state(cf=init)
+        if self.tr.Ct is not None:
+            init.x.array[:] = mats.C_trapped0
+            self.tr.set_state(ct=init)
+        self.tr.set_inlet({name: b.C_free for name, b in case.boundaries.items()
+                           if b.head is not None and b.C_free > 0})
+        self._cf_cells = fem.Function(V0) if self.tr.V != V0 else None
+        self._ct_cells = fem.Function(V0) if (self.tr.V != V0 and self.tr.Ct is not None) else None
+        fields.Cf, fields.Ct = self.tr.Cf, self.tr.Ct
+        self.darcy_result = None
+        self.guard_hits = 0
+        self.iterations_total = 0
+
+    # ---- state <-> cell values ------------------------------------------------------------------------------
+    def cell_concentrations(self) -> tuple[np.ndarray, np.ndarray | None]:
+        tr = self.tr
+        if self._cf_cells is None:
+            return tr.Cf.x.array, (tr.Ct.x.array if tr.Ct is not None else None)
+        self._cf_cells.interpolate(tr.Cf)
+        ct = None
+        if self._ct_cells is not None:
+            self._ct_cells.interpolate(tr.Ct)
+            ct = self._ct_cells.x.array
+        return self._cf_cells.x.array, ct
+
+    def update_C(self) -> None:
+        """Total C on cells from the transport state (immobile fines when trapping is off)."""
+        cf, ct = self.cell_concentrations()
+        f = self.sim.fields
+        f.C.x.array[:] = np.maximum(cf, 0.0) + (np.maximum(ct, 0.0) if ct is not None else f.C_immobile)
+
+    # ---- one coupled evaluation -----------------------------------------------------------------------------
+    def refresh_coefficients(self, solve_flow: bool) -> None:
+        """kappa(C) (and a Darcy solve when asked), then every transport coefficient from C."""
+        sim, case, mats, fields = self.sim, self.case, self.sim.mats, self.sim.fields
+        guard = update_permeability(case, fields, mats)
+        if guard:
+            self.guard_hits += guard
+        if solve_flow or self.darcy_result is None:
+            self.darcy_result = self.darcy.solve()
+        C = fields.C.x.array
+        for key, f in self.coef.items():
+            f.x.array[:] = mats.evaluate(key, C)
+        c = self.coef
+        self.tr.set_coefficients(self.darcy_result.flux, fields.porosity, c["lam"], c.get("delta"),
+                                 c.get("delta_T"), c.get("l_f"), c.get("l_t"))
+        del sim
+
+    def try_step(self, dt: float) -> tuple[bool, int, float, str]:
+        """Picard-coupled step. Returns (converged, passes, relative kappa change, reason)."""
+        case, fields = self.case, self.sim.fields
+        n = case.numerics
+        start = snapshot(self.tr)
+        kappa_start = fields.kappa.x.array.copy()
+        feedback = case.has("permeability_feedback")
+        C_prev = fields.C.x.array.copy()
+        change = math.inf
+        passes = 0
+        for k in range(n.coupling_max_iter):
+            if k > 0:
+                restore(self.tr, start)
+                self.refresh_coefficients(solve_flow=feedback)
+            info = self.tr.step(dt)
+            passes += 1
+            if not (np.isfinite(info.cf_min) and np.isfinite(info.cf_max)):
+                restore(self.tr, start)
+                return False, passes, math.inf, "non-finite concentration"
+            self.update_C()
+            C_new = fields.C.x.array
+            scale = max(float(np.max(np.abs(C_new))), 1e-12)
+            change = self.sim.domain.mesh.comm.allreduce(float(np.max(np.abs(C_new - C_prev))) / scale,
+                                                         op=max_op())
+            C_prev = C_new.copy()
+            if n.coupling_max_iter == 1 or change <= n.coupling_tol:
+                break
+        self.iterations_total += passes
+        converged = n.coupling_max_iter == 1 or change <= n.coupling_tol
+        # coefficients at the end of the step (next step starts from them; also gives the kappa change)
+        self.refresh_coefficients(solve_flow=feedback)
+        kappa_change = float(np.max(np.abs(fields.kappa.x.array - kappa_start) / np.maximum(kappa_start, 1e-300)))
+        kappa_change = self.sim.domain.mesh.comm.allreduce(kappa_change, op=max_op())
+        if not converged:
+            restore(self.tr, start)
+            self.update_C()
+            self.refresh_coefficients(solve_flow=feedback)
+            return False, passes, kappa_change, f"coupling change {change:.3g} > tol {n.coupling_tol:g}"
+        return True, passes, kappa_change, ""
+
+
+def max_op():
+    from mpi4py import MPI
+
+    return MPI.MAX
+
+
+class Recorder:
+    """Ledger, breakthrough, profiles: rows kept in memory and rewritten atomically at every output time."""
+
+    LEDGER = ("t", "dt", "free_mass", "trapped_mass", "immobile_mass", "inflow", "outflow", "balance_error", "Q")
+    BREAK = ("t", "Q", "C_out", "cumulative_outflow")
+
+    def __init__(self, sim, coupled: Coupled):
+        self.sim, self.coupled = sim, coupled
+        self.ledger: list[list[float]] = []
+        self.breakthrough: list[list[float]] = []
+        self.profile_rows: list[list] = []
+        g = sim.case.geometry
+        z_top = g.bed_height + g.ring_height if g.kind == "oedo_permeameter" else g.length
+        self.probes = [VerticalProbe.build(sim.domain, p.name, p.r, z_top) for p in sim.case.output.profiles]
+        tr = coupled.tr
+        self.immobile = sim.integral(sim.fields.C_immobile) if sim.fields.C_immobile is not None else 0.0
+        free, trapped = tr.mass()
+        self.initial_mass = free + trapped + self.immobile
+        self.initial_transport_mass = free + trapped
+
+    def Q(self) -> float:
+        Q = self.coupled.darcy_result.Q
+        return -Q["inlet"] if "inlet" in Q else -sum(q for q in Q.values() if q < 0)
+
+    def on_step(self, dt: float) -> None:
+        tr = self.coupled.tr
+        c_out = tr.outlet_concentration("outlet") if "outlet" in tr.domain.boundaries else 0.0
+        self.breakthrough.append([tr.t, self.Q(), c_out, tr.cumulative_outflow])
+        self.last_dt = dt
+
+    def on_output(self, dt: float) -> None:
+        tr, sim = self.coupled.tr, self.sim
+        free, trapped = tr.mass()
+        err = tr.balance_error(self.initial_transport_mass)
+        self.ledger.append([tr.t, dt, free, trapped, self.immobile, tr.cumulative_inflow, tr.cumulative_outflow,
+                            err, self.Q()])
+        C = sim.fields.C.x.array
+        s = sand_content(C, sim.mats.porosity0)
+        for probe in self.probes:
+            Cz, sz = probe.sample(sim.domain, C), probe.sample(sim.domain, s)
+            for z, c, sv in zip(probe.z, Cz, sz):
+                self.profile_rows.append([tr.t, probe.name, probe.r, z, c, sv])
+        self.flush()
+
+    def flush(self) -> None:
+        if not self.sim.is_root:
+            return
+        folder = self.sim.folder
+        write_text(folder / "ledger.csv", _csv(self.LEDGER, self.ledger))
+        write_text(folder / "breakthrough.csv", _csv(self.BREAK, self.breakthrough))
+        write_text(folder / "profiles.csv", _csv(("t", "profile", "r", "z", "C", "sand_content"),
+                                                 self.profile_rows))
+
+
+def _csv(header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(header)
+    for r in rows:
+        w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in r])
+    return buf.getvalue()
+
+
+def _progress(sim, t_end: float):
+    if sim.quiet or not sys.stderr.isatty() or not sim.is_root:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=t_end, unit="s", desc=sim.case.name, bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} s "
+                "[{elapsed}<{remaining}{postfix}]", file=sys.stderr)
+
+
+def run_transient(sim) -> None:
+    """Run sim.case from t = 0 to time.end; write outputs at every output time."""
+    case, s = sim.case, sim.summary
+    with s.stage("setup"):
+        coupled = Coupled(sim)
+        coupled.update_C()
+        coupled.refresh_coefficients(solve_flow=True)
+    s.materials = sim.material_summary()
+    rec = Recorder(sim, coupled)
+    writer = FieldWriter(sim.domain, sim.folder, case.output.format, sim.output_sources(coupled.darcy_result))
+    rec.on_output(0.0)
+    writer.write(0.0)
+    t = case.time
+    every = t.output_every if t.output_every > 0 else t.end
+    marks = list(np.arange(every, t.end, every)) if every < t.end else []
+    stepper = AdaptiveTimeStepper(StepControl(dt_initial=t.dt_initial, dt_min=t.dt_min, dt_max=t.dt_max,
+                                              cfl_max=case.numerics.cfl, kappa_change_max=t.max_kappa_change,
+                                              target_iterations=max(2, case.numerics.coupling_max_iter // 2),
+                                              growth=t.growth, cutback=t.cutback,
+                                              max_failures=max(1, t.max_retries)),
+                                  0.0, t.end, marks)
+    bar = _progress(sim, t.end)
+    guard_steps = 0
+    try:
+        with s.stage("time_loop"):
+            while not stepper.done:
+                dt = stepper.propose(cfl_rate=coupled.tr.cfl_rate())
+                guard_before = coupled.guard_hits
+                try:
+                    ok, passes, kchange, reason = coupled.try_step(dt)
+                except (FlowSolveError, RuntimeError) as exc:
+                    if isinstance(exc, OutsideTableError):
+                        raise
+                    ok, passes, kchange, reason = False, 0, math.inf, str(exc)
+                if ok:
+                    ok, reason = stepper.check(True, passes, kchange)
+                if not ok:
+                    s.count("rejected_steps")
+                    try:
+                        stepper.reject(dt, reason)
+                    except TimeStepFailure as exc:
+                        from macro.simulation import NumericalFailure
+
+                        raise NumericalFailure(str(exc)) from None
+                    continue
+                if coupled.guard_hits > guard_before:
+                    guard_steps += 1
+                s.count("time_steps")
+                reached = stepper.accept(dt, passes, kchange)
+                rec.on_step(dt)
+                if bar is not None:
+                    bar.n = min(stepper.t, t.end)
+                    bar.set_postfix_str(f"dt={dt:.3g} s")
+                    bar.refresh()
+                if reached:
+                    rec.on_output(dt)
+                    writer.write(stepper.t)
+    finally:
+        if bar is not None:
+            bar.close()
+        _finish(sim, coupled, rec, writer, guard_steps)
+
+
+def _finish(sim, coupled: Coupled, rec: Recorder, writer: FieldWriter, guard_steps: int) -> None:
+    """Summary numbers and pictures; runs after success and after a failure (last good state kept)."""
+    s, tr = sim.summary, coupled.tr
+    if not rec.ledger or rec.ledger[-1][0] != tr.t:
+        rec.on_output(getattr(rec, "last_dt", 0.0))
+        writer.write(tr.t)
+    writer.close()
+    free, trapped = tr.mass()
+    s.mass = {"initial": rec.initial_mass, "final": free + trapped + rec.immobile,
+              "inflow": tr.cumulative_inflow, "outflow": tr.cumulative_outflow,
+              "balance_error": tr.balance_error(rec.initial_transport_mass),
+              "relative_balance_error": abs(tr.balance_error(rec.initial_transport_mass)) /
+              max(rec.initial_mass, tr.cumulative_inflow, 1e-300)}
+    s.flow = sim.flow_summary(coupled.darcy_result.Q)
+    s.count("flow_solves", coupled.darcy.solves)
+    s.count("coupling_iterations", coupled.iterations_total)
+    for k, v in tr.counts.items():
+        s.count(f"transport_{k}", v)
+    s.count("porosity_guard_cells", coupled.guard_hits)
+    s.count("porosity_guard_steps", guard_steps)
+    s.count("outside_table", sim.mats.counters.outside_table)
+    if guard_steps:
+        s.warnings.append(f"porosity guard Phi >= {sim.case.numerics.porosity_min} acted in {guard_steps} steps "
+                          f"({coupled.guard_hits} cell evaluations): clogging")
+    if sim.mats.counters.outside_table:
+        s.warnings.append(f"constitutive table evaluated outside its C range {sim.mats.counters.outside_table} "
+                          f"times (policy: {sim.case.constitutive.outside_table})")
+    if sim.case.output.plots:
+        with s.stage("plots"):
+            _plots(sim, coupled, rec)
+
+
+def _plots(sim, coupled: Coupled, rec: Recorder) -> None:
+    sim.picture(coupled.darcy_result, "final_state.png")
+    if not sim.is_root:
+        return
+    cols = {k: np.array([row[i] for row in rec.ledger]) for i, k in enumerate(rec.LEDGER)}
+    history_plot(sim.folder / "ledger.png", cols, "t",
+                 [("fines volume [m^3]", ["free_mass", "trapped_mass", "outflow", "inflow"]),
+                  ("balance error [m^3]", ["balance_error"]), ("Q [m^3/s]", ["Q"])],
+                 f"{sim.case.name}: fines ledger")
+    if rec.probes:
+        from macro.plots import profile_plot
+
+        profile_plot(sim.folder / "profiles.png", rec.profile_rows, f"{sim.case.name}: sand content profiles")

@@ -187,6 +187,8 @@ class FinesTransport:
     def _assign(target: "fem.Function", value) -> None:
         if isinstance(value, (int, float)):
             target.x.array[:] = float(value)
+        elif isinstance(value, np.ndarray) and value.shape == target.x.array.shape:
+            target.x.array[:] = value  # dof values (owned + ghosts) in the target's layout
         elif isinstance(value, fem.Function) and value.function_space == target.function_space:
             target.x.array[:] = value.x.array
         else:

@@ -752,7 +752,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
             zero_frozen(dem.vel, dem.frozen)
         drift(dem.pos, dem.upos, dem.vel, dt, box, dem.frozen, dem.has_frozen)
         t1 = time.perf_counter()
-        nct = dem.init_forces()
+        nct = dem.step_forces()
         counts["max_contacts"] = max(counts["max_contacts"], nct)
         t2 = time.perf_counter()
         tm["integration"] += t1 - t0

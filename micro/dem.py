@@ -284,6 +284,217 @@ def zero_frozen(vel, frozen):
             vel[i, 2] = 0.0
 
 
+# ------------------------------------------------------------------------------ Verlet lists
+@njit(cache=True)
+def build_pairs(pos, rad, box, fn, fk, fstart, forder, fcell, cpos, crad, cn, ck, cstart, corder,
+                skin, ff_i, ff_j, ff_vec, fc_i, fc_j, fc_vec):
+    """Verlet pair lists: fine-fine pairs (i < j) and fine-coarse pairs closer than the contact
+    distance plus ``skin``, from cell lists built with cutoffs enlarged by the skin.  For each pair
+    the image vector x_j + s L - x_i at build time is stored, so that later the contact vector is
+    that plus the change of unwrapped displacement (robust to wrapping).  Returns (n_ff, n_fc);
+    -1 in place of a count when the preallocated capacity is exceeded."""
+    F = pos.shape[0]
+    nx, ny, nz = fn[0], fn[1], fn[2]
+    mx, my, mz = cn[0], cn[1], cn[2]
+    cwx, cwy, cwz = mx / box[0], my / box[1], mz / box[2]
+    fwx, fwy, fwz = nx / box[0], ny / box[1], nz / box[2]
+    nff = 0
+    nfc = 0
+    cap_ff = ff_i.shape[0]
+    cap_fc = fc_i.shape[0]
+    for i in range(F):
+        xi0 = pos[i, 0]
+        xi1 = pos[i, 1]
+        xi2 = pos[i, 2]
+        cx = cell_list.cell_coord(xi0, fwx, nx)
+        cy = cell_list.cell_coord(xi1, fwy, ny)
+        cz = cell_list.cell_coord(xi2, fwz, nz)
+        for ox in range(-fk[0], fk[0] + 1):
+            wx, sx = cell_list.wrap_index(cx + ox, nx)
+            for oy in range(-fk[1], fk[1] + 1):
+                wy, sy = cell_list.wrap_index(cy + oy, ny)
+                for oz in range(-fk[2], fk[2] + 1):
+                    wz, sz = cell_list.wrap_index(cz + oz, nz)
+                    cc = (wx * ny + wy) * nz + wz
+                    for a in range(fstart[cc], fstart[cc + 1]):
+                        j = forder[a]
+                        if j <= i:
+                            continue
+                        dx = pos[j, 0] + sx * box[0] - xi0
+                        dy = pos[j, 1] + sy * box[1] - xi1
+                        dz = pos[j, 2] + sz * box[2] - xi2
+                        rs = rad[i] + rad[j] + skin
+                        if dx * dx + dy * dy + dz * dz < rs * rs:
+                            if nff >= cap_ff:
+                                return -1, 0
+                            ff_i[nff] = i
+                            ff_j[nff] = j
+                            ff_vec[nff, 0] = dx
+                            ff_vec[nff, 1] = dy
+                            ff_vec[nff, 2] = dz
+                            nff += 1
+        qx = cell_list.cell_coord(xi0, cwx, mx)
+        qy = cell_list.cell_coord(xi1, cwy, my)
+        qz = cell_list.cell_coord(xi2, cwz, mz)
+        for ox in range(-ck[0], ck[0] + 1):
+            wx, sx = cell_list.wrap_index(qx + ox, mx)
+            for oy in range(-ck[1], ck[1] + 1):
+                wy, sy = cell_list.wrap_index(qy + oy, my)
+                for oz in range(-ck[2], ck[2] + 1):
+                    wz, sz = cell_list.wrap_index(qz + oz, mz)
+                    cc = (wx * my + wy) * mz + wz
+                    for a in range(cstart[cc], cstart[cc + 1]):
+                        j = corder[a]
+                        dx = cpos[j, 0] + sx * box[0] - xi0
+                        dy = cpos[j, 1] + sy * box[1] - xi1
+                        dz = cpos[j, 2] + sz * box[2] - xi2
+                        rs = rad[i] + crad[j] + skin
+                        if dx * dx + dy * dy + dz * dz < rs * rs:
+                            if nfc >= cap_fc:
+                                return 0, -1
+                            fc_i[nfc] = i
+                            fc_j[nfc] = j
+                            fc_vec[nfc, 0] = dx
+                            fc_vec[nfc, 1] = dy
+                            fc_vec[nfc, 2] = dz
+                            nfc += 1
+    return nff, nfc
+
+
+@njit(cache=True)
+def pair_forces(upos, upos_b, vel, rad, mass, crad, ff_i, ff_j, ff_vec, nff, fc_i, fc_j, fc_vec,
+                nfc, kn, zeta, force):
+    """Contact forces from the Verlet lists (same law as :func:`contact_forces`) into ``force``
+    (overwritten); ``upos_b``: unwrapped positions when the lists were built.  Returns the
+    number of contacts."""
+    F = upos.shape[0]
+    damp = zeta > 0.0
+    for i in range(F):
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+        force[i, 2] = 0.0
+    ncont = 0
+    for p in range(nff):
+        i = ff_i[p]
+        j = ff_j[p]
+        # vector from j to i = -(x_j - x_i)
+        dx = -(ff_vec[p, 0] + (upos[j, 0] - upos_b[j, 0]) - (upos[i, 0] - upos_b[i, 0]))
+        dy = -(ff_vec[p, 1] + (upos[j, 1] - upos_b[j, 1]) - (upos[i, 1] - upos_b[i, 1]))
+        dz = -(ff_vec[p, 2] + (upos[j, 2] - upos_b[j, 2]) - (upos[i, 2] - upos_b[i, 2]))
+        rs = rad[i] + rad[j]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rs * rs or d2 == 0.0:
+            continue
+        d = math.sqrt(d2)
+        nxv = dx / d
+        nyv = dy / d
+        nzv = dz / d
+        f = kn * (rs - d)
+        if damp:
+            vn = ((vel[i, 0] - vel[j, 0]) * nxv + (vel[i, 1] - vel[j, 1]) * nyv
+                  + (vel[i, 2] - vel[j, 2]) * nzv)
+            meff = mass[i] * mass[j] / (mass[i] + mass[j])
+            f -= 2.0 * zeta * math.sqrt(kn * meff) * vn
+        force[i, 0] += f * nxv
+        force[i, 1] += f * nyv
+        force[i, 2] += f * nzv
+        force[j, 0] -= f * nxv
+        force[j, 1] -= f * nyv
+        force[j, 2] -= f * nzv
+        ncont += 1
+    for p in range(nfc):
+        i = fc_i[p]
+        j = fc_j[p]
+        dx = -(fc_vec[p, 0] - (upos[i, 0] - upos_b[i, 0]))
+        dy = -(fc_vec[p, 1] - (upos[i, 1] - upos_b[i, 1]))
+        dz = -(fc_vec[p, 2] - (upos[i, 2] - upos_b[i, 2]))
+        rs = rad[i] + crad[j]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rs * rs or d2 == 0.0:
+            continue
+        d = math.sqrt(d2)
+        nxv = dx / d
+        nyv = dy / d
+        nzv = dz / d
+        f = kn * (rs - d)
+        if damp:
+            vn = vel[i, 0] * nxv + vel[i, 1] * nyv + vel[i, 2] * nzv
+            f -= 2.0 * zeta * math.sqrt(kn * mass[i]) * vn
+        force[i, 0] += f * nxv
+        force[i, 1] += f * nyv
+        force[i, 2] += f * nzv
+        ncont += 1
+    return ncont
+
+
+@njit(cache=True)
+def max_displacement2(upos, upos_b):
+    """Largest squared displacement since the lists were built."""
+    m = 0.0
+    for i in range(upos.shape[0]):
+        d2 = ((upos[i, 0] - upos_b[i, 0]) ** 2 + (upos[i, 1] - upos_b[i, 1]) ** 2
+              + (upos[i, 2] - upos_b[i, 2]) ** 2)
+        if d2 > m:
+            m = d2
+    return m
+
+
+@njit(cache=True)
+def update_pairs_and_forces(pos, upos, vel, rad, mass, box, fn, fk, fstart, forder, fcell,
+                            cpos, crad, cn, ck, cstart, corder, kn, zeta, force, skin, upos_b,
+                            ff_i, ff_j, ff_vec, fc_i, fc_j, fc_vec, counts, force_rebuild):
+    """Rebuild the Verlet lists if a fine moved more than skin/2 since the last build (or if
+    ``force_rebuild``), then compute the contact forces into ``force``.
+
+    ``counts`` (4,) int64 in/out: [n_ff, n_fc, n_rebuilds, n_contacts].  Returns False when a
+    list overflowed its capacity (nothing else changed: enlarge and call again with
+    ``force_rebuild``)."""
+    if force_rebuild or max_displacement2(upos, upos_b) > 0.25 * skin * skin:
+        cell_list.build(pos, box, fn, fstart, forder, fcell)
+        nff, nfc = build_pairs(pos, rad, box, fn, fk, fstart, forder, fcell, cpos, crad, cn, ck,
+                               cstart, corder, skin, ff_i, ff_j, ff_vec, fc_i, fc_j, fc_vec)
+        if nff < 0 or nfc < 0:
+            counts[0] = nff
+            counts[1] = nfc
+            return False
+        counts[0] = nff
+        counts[1] = nfc
+        counts[2] += 1
+        for i in range(upos.shape[0]):
+            for d in range(3):
+                upos_b[i, d] = upos[i, d]
+    counts[3] = pair_forces(upos, upos_b, vel, rad, mass, crad, ff_i, ff_j, ff_vec, counts[0],
+                            fc_i, fc_j, fc_vec, counts[1], kn, zeta, force)
+    return True
+
+
+@njit(cache=True)
+def run_steps_verlet(n_steps, dt, pos, upos, vel, force, rad, mass, inv_mass, box,
+                     fn, fk, fstart, forder, fcell, cpos, crad, cn, ck, cstart, corder,
+                     kn, zeta, body, has_body, frozen, has_frozen,
+                     skin, upos_b, ff_i, ff_j, ff_vec, fc_i, fc_j, fc_vec, counts):
+    """Velocity-Verlet steps of the dry DEM with Verlet lists (see :func:`update_pairs_and_forces`).
+
+    Returns (steps completed, overflow).  On overflow the last step stopped after its drift:
+    the caller enlarges the lists, calls :func:`update_pairs_and_forces` with ``force_rebuild``
+    and finishes the step with the second kick."""
+    half = 0.5 * dt
+    for s in range(n_steps):
+        kick(vel, force, body, has_body, inv_mass, half)
+        if has_frozen:
+            zero_frozen(vel, frozen)
+        drift(pos, upos, vel, dt, box, frozen, has_frozen)
+        ok = update_pairs_and_forces(pos, upos, vel, rad, mass, box, fn, fk, fstart, forder, fcell,
+                                     cpos, crad, cn, ck, cstart, corder, kn, zeta, force, skin,
+                                     upos_b, ff_i, ff_j, ff_vec, fc_i, fc_j, fc_vec, counts, False)
+        if not ok:
+            return s, True
+        kick(vel, force, body, has_body, inv_mass, half)
+        if has_frozen:
+            zero_frozen(vel, frozen)
+    return n_steps, False
+
+
 @njit(cache=True)
 def run_steps(n_steps, dt, pos, upos, vel, force, rad, mass, inv_mass, box,
               fn, fk, fstart, forder, fcell,
@@ -329,10 +540,14 @@ class Dem:
     Arrays (SI): ``pos`` (F,3) wrapped in [0, L), ``upos`` (F,3) unwrapped, ``vel`` (F,3),
     ``force`` (F,3) contact forces of the current state, ``rad``, ``mass`` (F,).
     ``body`` (F,3) is a constant body force (e.g. buoyant weight), used when ``has_body``.
+    Contacts are found through Verlet pair lists with a ``skin`` [m] (default 0.3 r_f), rebuilt
+    from the cell lists when a fine moved more than skin/2 (``verlet=False``: cell lists every
+    step, the reference path).
     """
 
     def __init__(self, fine_pos, fine_rad, coarse_pos, coarse_rad, box, fine_density: float,
-                 law: ContactLaw, *, body_force=None, fine_vel=None):
+                 law: ContactLaw, *, body_force=None, fine_vel=None, skin: float | None = None,
+                 verlet: bool = True):
         self.box = np.ascontiguousarray(box, dtype=np.float64).reshape(3)
         self.pos = np.ascontiguousarray(fine_pos, dtype=np.float64).reshape(-1, 3).copy()
         wrap_positions(self.pos, self.box)
@@ -351,9 +566,13 @@ class Dem:
         self.creact = np.zeros((self.cpos.shape[0], 3))
         rf = float(self.rad.max()) if F else 1.0
         rc = float(self.crad.max()) if self.crad.size else 0.0
-        self.fn, self.fk = cell_list.grid_shape(self.box, 2.0 * rf)
+        self.skin = 0.3 * rf if skin is None else float(skin)
+        if self.skin < 0:
+            raise ValueError("Verlet skin must be >= 0")
+        self.verlet = bool(verlet)
+        self.fn, self.fk = cell_list.grid_shape(self.box, 2.0 * rf + self.skin)
         self.fstart, self.forder, self.fcell = cell_list.allocate(F, self.fn)
-        self.cn, self.ck = cell_list.grid_shape(self.box, rf + max(rc, rf))
+        self.cn, self.ck = cell_list.grid_shape(self.box, rf + max(rc, rf) + self.skin)
         self.cstart, self.corder, ccell = cell_list.allocate(self.cpos.shape[0], self.cn)
         if self.cpos.shape[0]:
             cell_list.build(self.cpos, self.box, self.cn, self.cstart, self.corder, ccell)
@@ -366,7 +585,41 @@ class Dem:
         self.frozen = np.zeros(F, dtype=np.bool_)
         self.has_frozen = False
         self.n_contacts = 0
+        self._alloc_pairs(max(1024, 8 * F), max(1024, 8 * F))
+        self.pair_counts = np.zeros(4, dtype=np.int64)  # n_ff, n_fc, n_rebuilds, n_contacts
+        self.upos_b = self.upos.copy()
+        self._stale = True
         self.init_forces()
+
+    def _alloc_pairs(self, cap_ff: int, cap_fc: int) -> None:
+        self.ff_i = np.zeros(cap_ff, dtype=np.int64)
+        self.ff_j = np.zeros(cap_ff, dtype=np.int64)
+        self.ff_vec = np.zeros((cap_ff, 3))
+        self.fc_i = np.zeros(cap_fc, dtype=np.int64)
+        self.fc_j = np.zeros(cap_fc, dtype=np.int64)
+        self.fc_vec = np.zeros((cap_fc, 3))
+
+    def _grow(self) -> None:
+        c = self.pair_counts
+        self._alloc_pairs(2 * self.ff_i.shape[0] if c[0] < 0 else self.ff_i.shape[0],
+                          2 * self.fc_i.shape[0] if c[1] < 0 else self.fc_i.shape[0])
+
+    def step_forces(self) -> int:
+        """Contact forces of the current state into ``force`` (Verlet lists, rebuilt when needed;
+        cell lists when ``verlet`` is False); returns the number of contacts."""
+        if not self.verlet:
+            return self.init_forces()
+        while not update_pairs_and_forces(
+                self.pos, self.upos, self.vel, self.rad, self.mass, self.box, self.fn, self.fk,
+                self.fstart, self.forder, self.fcell, self.cpos, self.crad, self.cn, self.ck,
+                self.cstart, self.corder, self.law.stiffness, self.law.damping_ratio, self.force,
+                self.skin, self.upos_b, self.ff_i, self.ff_j, self.ff_vec, self.fc_i, self.fc_j,
+                self.fc_vec, self.pair_counts, self._stale):
+            self._grow()
+            self._stale = True
+        self._stale = False
+        self.n_contacts = int(self.pair_counts[3])
+        return self.n_contacts
 
     @property
     def n_fines(self) -> int:
@@ -394,6 +647,29 @@ class Dem:
 
     def run(self, n_steps: int, dt: float) -> int:
         """Advance ``n_steps`` dry steps (no fluid); returns the contact count of the last step."""
+        if self.verlet:
+            left = int(n_steps)
+            if self._stale and left > 0:  # first use: lists from the current state
+                self.step_forces()
+            while left > 0:
+                done, overflow = run_steps_verlet(
+                    left, float(dt), self.pos, self.upos, self.vel, self.force, self.rad,
+                    self.mass, self.inv_mass, self.box, self.fn, self.fk, self.fstart, self.forder,
+                    self.fcell, self.cpos, self.crad, self.cn, self.ck, self.cstart, self.corder,
+                    self.law.stiffness, self.law.damping_ratio, self.body, self.has_body,
+                    self.frozen, self.has_frozen, self.skin, self.upos_b, self.ff_i, self.ff_j,
+                    self.ff_vec, self.fc_i, self.fc_j, self.fc_vec, self.pair_counts)
+                left -= done
+                if overflow:  # finish the interrupted step with enlarged lists
+                    self._grow()
+                    self._stale = True
+                    self.step_forces()
+                    kick(self.vel, self.force, self.body, self.has_body, self.inv_mass, 0.5 * dt)
+                    if self.has_frozen:
+                        zero_frozen(self.vel, self.frozen)
+                    left -= 1
+            self.n_contacts = int(self.pair_counts[3])
+            return self.n_contacts
         self.n_contacts = run_steps(
             int(n_steps), float(dt), self.pos, self.upos, self.vel, self.force, self.rad, self.mass,
             self.inv_mass, self.box, self.fn, self.fk, self.fstart, self.forder, self.fcell,

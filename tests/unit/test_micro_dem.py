@@ -323,3 +323,44 @@ def test_critical_time_step_formula():
         dem.ContactLaw(-1.0)
     with pytest.raises(ValueError):
         dem.damping_ratio_from_restitution(1.5)
+
+
+# ----------------------------------------------------------------------------- Verlet lists
+def test_verlet_lists_match_cell_lists_through_period_crossings():
+    """The Verlet-list path (default) and the cell-list path (reference) give the same
+    trajectories to rounding amplified by collisions (1e-9 of the displacement over 800 steps,
+    several list rebuilds, fines crossing the period); the pair-list forces of a state equal the
+    cell-list forces to rounding."""
+    rng = np.random.default_rng(11)
+    s0 = dense_system(rng, n_fines=60, zeta=0.05, vel_scale=0.6)
+    runs = []
+    for verlet in (True, False):
+        s = dem.Dem(s0.pos, s0.rad, s0.cpos, s0.crad, s0.box, RHO, s0.law, fine_vel=s0.vel,
+                    verlet=verlet)
+        u0 = s.upos.copy()
+        s.run(800, 0.2 * s.critical_time_step())
+        runs.append((s, s.upos - u0))
+    (a, da), (b, db) = runs
+    assert a.pair_counts[2] > 3  # the lists were rebuilt several times
+    assert np.abs(da).max() > 0.5 * R_F
+    assert np.any(np.abs(a.upos - a.pos) > 0.5 * a.box.min())  # some fines crossed the period
+    assert np.allclose(da, db, rtol=0, atol=1e-9 * np.abs(da).max())
+    a.step_forces()
+    f_pairs = a.force.copy()
+    a.init_forces()
+    assert np.allclose(f_pairs, a.force, rtol=0, atol=1e-12 * np.abs(a.force).max())
+
+
+def test_verlet_list_overflow_is_recovered():
+    """Lists that start far too small are enlarged on the fly and the run equals a normal one
+    (to rounding: the overflow forces an extra list rebuild)."""
+    rng = np.random.default_rng(12)
+    s0 = dense_system(rng, n_fines=60, zeta=0.05, vel_scale=0.3)
+    ref = dem.Dem(s0.pos, s0.rad, s0.cpos, s0.crad, s0.box, RHO, s0.law, fine_vel=s0.vel)
+    small = dem.Dem(s0.pos, s0.rad, s0.cpos, s0.crad, s0.box, RHO, s0.law, fine_vel=s0.vel)
+    small._alloc_pairs(2, 2)
+    dt = 0.2 * ref.critical_time_step()
+    ref.run(300, dt)
+    small.run(300, dt)
+    assert small.ff_i.shape[0] > 2 and small.fc_i.shape[0] > 2
+    assert np.allclose(small.upos, ref.upos, rtol=0, atol=1e-12)

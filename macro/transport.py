@@ -390,7 +390,7 @@ class FinesTransport:
     # ------------------------------------------------------------------ diagnostics
     def mass(self) -> tuple[float, float]:
         """(free, trapped) fines volumes [m^3] incl. 2 pi; trapped is 0.0 without trapping."""
-        comm, f = self._mesh.comm, self.domain.total_factor
+        f = self.domain.total_factor
         free = self._m.dot(self.Cf.x.petsc_vec)
         trapped = self._m.dot(self.Ct.x.petsc_vec) if self.trapping else 0.0
         return f * free, f * trapped
@@ -557,7 +557,7 @@ class FinesTransport:
             raise ValueError("time step must be positive")
         tab = self._tableau
         a = dt * tab.diagonal
-        S = self._system(a)
+        self._system(a)  # (re)factorised only when the coefficients or a changed
         comm = self._mesh.comm
         c_vec = self.Cf.x.petsc_vec
         if self._work is None:

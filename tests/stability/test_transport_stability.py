@@ -105,3 +105,17 @@ def test_ten_thousand_steps_no_error_growth(scheme):
     assert errors[-1] < 1e-12
     assert errors[-1000:].max() <= errors[5000] + 1e-14  # no growth over the second half
     assert_balance(tr, 0.0)
+
+
+def test_p1_galerkin_at_high_cell_peclet_oscillates_but_stays_bounded():
+    # Galerkin P1 is not monotone at cell Peclet 1e4, but TR-BDF2 is L-stable and the discrete advection
+    # operator does not create energy: the wiggles stay O(1) (bounded by the Gibbs-type overshoot) and decay
+    _, tr = column_transport(100, 1.0, 1.0, 1e-6, "p1_galerkin", k_f=0.5, k_t=2.0)
+    worst = 0.0
+    for _ in range(120):
+        info = tr.step(0.005)
+        worst = max(worst, abs(info.cf_min), info.cf_max)
+        assert np.all(np.isfinite(tr.Cf.x.array))
+    assert worst < 2.0  # 1.33 seen: the overshoot of the start-up, not a growing mode
+    assert max(info.cf_max - 1.0, -info.cf_min) < 0.1 * (worst - 1.0)  # and it decays (7e-4 at the end)
+    assert_balance(tr, 0.0)

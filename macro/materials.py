@@ -62,7 +62,9 @@ _CASE_TO_FIELD = {"kappa": "kappa", "lambda": "lam", "delta": "delta", "delta_T"
 def _closures(case: Case, mat, counters: ClosureCounters, table_closures) -> MaterialClosures:
     built = {}
     for law_name, field in _CASE_TO_FIELD.items():
-        needed = case.law_needed(law_name) or law_name in mat.laws
+        # only the closures of effects that are on are built (an effect that is off computes nothing)
+        needed = case.law_needed(law_name) or (law_name == "delta_T" and case.has("dispersion")
+                                               and law_name in mat.laws)
         if not needed:
             continue
         if law_name in mat.laws:

@@ -20,7 +20,7 @@ def cell_samples(domain: Domain, values: dict[str, np.ndarray]) -> dict[str, np.
     tdim = mesh.topology.dim
     n = mesh.topology.index_map(tdim).size_local
     mid = dolfinx.mesh.compute_midpoints(mesh, tdim, np.arange(n, dtype=np.int32))
-    corners = mesh.geometry.x[mesh.geometry.dofmap[:n]]  # (n, vertices per cell, 3)
+    corners = mesh.geometry.x[mesh.geometry.dofmaps[0][:n]]  # (n, vertices per cell, 3)
     local = {"x": mid, "corners": corners} | {k: v[:n] for k, v in values.items()}
     parts = mesh.comm.gather(local, root=0)
     if mesh.comm.rank != 0:

@@ -793,6 +793,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
         if progress is not None and step % 1000 == 0:
             progress(step, n_steps)
     tm["total"] = time.perf_counter() - t_start
+    counts["pair_list_rebuilds"] = int(dem.pair_counts[2])
     q_mean = q_sum / max(n_steps, 1) if coupling else np.zeros(3)
     flow_dir = -G / np.linalg.norm(G) if np.linalg.norm(G) > 0 else np.array([1.0, 0.0, 0.0])
     return CoupledResult(times=times, positions=P, velocities=V, q=Q, q_mean=q_mean,

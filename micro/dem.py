@@ -18,6 +18,11 @@ mode is a fine-fine pair of reduced mass ``m/2``, ``omega^2 = 2 k_n / m``; Verle
 A fine pressed by several contacts at once has a higher frequency; the safety factor (typically
 0.1-0.3) covers that.  Positions are kept wrapped in [0, L) (for the cell lists) and unwrapped
 (for statistics); fines crossing the period re-enter on the other side.
+
+Contact search: periodic cell lists (micro.cell_list) build Verlet pair lists with a skin; the
+lists store the image vector of each pair at build time and are rebuilt when a fine has moved
+more than skin/2, so a contact can never be missed; the per-step work is a loop over the pairs.
+The cell-list-only path (``contact_forces``, every step) is kept as the reference.
 """
 from __future__ import annotations
 

@@ -280,3 +280,15 @@ def test_retriangulation_policy_and_gradient_reuse(fcc_fines):
     # the strict and loose runs differ only by the frozen geometry between rebuilds
     d_strict = strict.positions[-1] - strict.positions[0]
     assert np.abs(d_strict - d_exact).max() < 1e-2 * np.abs(d_exact).max()
+
+
+def test_tet_void_volume_closed_form():
+    """Unit right-angle corner tet with a sphere of radius r at the corner (solid angle pi/2) and
+    points elsewhere: void = 1/6 - (pi/2) r^3 / 3; the gradient moves the corner like -area/3."""
+    x = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    r = np.array([0.2, 0.0, 0.0, 0.0])
+    v, g = cp.tet_void_volume_and_grad(x, r)
+    assert np.isclose(v, 1 / 6 - np.pi / 2 * 0.2 ** 3 / 3, rtol=1e-14)
+    # moving vertex 1 along x: dV_tet/dx = 1/6 (face (0,2,3) area 1/2 times 1/3); the corner's
+    # solid angle is unchanged by that motion (the edge direction stays +x): dOmega = 0
+    assert np.isclose(g[1, 0], 1 / 6, rtol=1e-12)

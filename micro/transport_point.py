@@ -7,8 +7,9 @@ Protocol (per skeleton, C, seed):
   2. a flow solve with the fines fixed gives kappa and the pore water speed v_w0 = |q| / Phi, hence
      the transit time d_c / v_w0 that sets the run duration (``run.duration_over_transit``);
   3. ``micro.coupled.run_coupled`` with the config's fluid, fines, contact and run settings; the
-     macroscopic gradient has magnitude ``forcing.pressure_gradient`` along -x (flow along +x);
-     with ``gravity`` in the effects the buoyant weight acts along -z (transverse to the flow);
+     macroscopic gradient is +``forcing.pressure_gradient`` e_z, i.e. downward seepage along -z as
+     in the oedo-permeameter (kappa along z, the axis micro.flow_point uses); with ``gravity`` in
+     the effects the buoyant weight acts along -z too (with the flow);
      samples every transit/10 (at least 50 samples per run);
   4. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
      / Phi from the run itself (q averaged over every step), trapped-state threshold
@@ -24,7 +25,7 @@ import time
 
 import numpy as np
 
-from micro.coupled import gradient_vector, run_coupled
+from micro.coupled import run_coupled
 from micro.packing import insert_fines, make_skeleton
 from micro.pfv_flow import FlowSystem
 from micro.statistics import trajectory_statistics
@@ -53,7 +54,7 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
     base = make_skeleton(skeleton, d_c, cfg.box_for(skeleton), seed, **cfg.params_for(skeleton))
     pk = insert_fines(base, C, d_c / cfg.fines.d_over_df, seed + 1)
     t1 = time.perf_counter()
-    G = gradient_vector(cfg.forcing.pressure_gradient)
+    G = np.array([0.0, 0.0, float(cfg.forcing.pressure_gradient)])  # flow along -z
     tri = periodic_power_triangulation(pk.centers, pk.radii, pk.box)
     fs = FlowSystem(tri, cfg.fluid.viscosity)
     sol0 = fs.solve(G)

@@ -29,6 +29,7 @@ class ClosureCounters:
 
     outside_table: int = 0
     porosity_guard: int = 0
+    notes: list[str] = field(default_factory=list)  # set-up remarks that become summary warnings
 
 
 @dataclass
@@ -38,12 +39,15 @@ class Closure:
     law: Law
     porosity0: float
     porosity_min: float
-    outside: str = "clamp"  # for tabulated laws: clamp | error | fit (fit falls back to clamp for non-kappa)
+    outside: str = "clamp"  # outside the known C range: clamp | error | fit (fit: the law's own extrapolation)
     counters: ClosureCounters = field(default_factory=ClosureCounters)
     label: str = ""
+    c_range: tuple[float, float] | None = None  # where the law is known; default: a tabulated law's C span
 
     def __post_init__(self) -> None:
         self._interp = None
+        if self.c_range is None and self.law.form == "tabulated":
+            self.c_range = (self.law.C[0], self.law.C[-1])
         if self.law.form == "tabulated":
             C, v = np.asarray(self.law.C), np.asarray(self.law.values)
             if len(C) == 1:
@@ -59,17 +63,22 @@ class Closure:
         law = self.law
         if law.form == "constant":
             return np.full_like(C, law.value)
+        Cc = C
+        if self.c_range is not None:
+            lo, hi = self.c_range
+            outside = (C < lo) | (C > hi)
+            n_out = int(np.count_nonzero(outside))
+            if n_out:
+                if self.outside == "error":
+                    raise OutsideTableError(
+                        f"{self.label}: C = {C[outside].min():.4g}..{C[outside].max():.4g} outside the table range "
+                        f"[{lo:g}, {hi:g}] (constitutive.outside_table: error)")
+                self.counters.outside_table += n_out
+            # a fitted law extrapolates itself; tabulated data have no law beyond their ends: clamp
+            if self.outside != "fit" or law.form == "tabulated":
+                Cc = np.clip(C, lo, hi)
         if law.form == "kozeny_carman":
-            return kozeny_carman(C, law.kappa0, self.porosity0, law.T0, law.a, law.C0, self.porosity_min)
-        lo, hi = law.C[0], law.C[-1]
-        outside = (C < lo) | (C > hi)
-        n_out = int(np.count_nonzero(outside))
-        if n_out:
-            if self.outside == "error":
-                raise OutsideTableError(f"{self.label}: C = {C[outside].min():.4g}..{C[outside].max():.4g} outside "
-                                        f"the table range [{lo:g}, {hi:g}] (constitutive.outside_table: error)")
-            self.counters.outside_table += n_out
-        Cc = np.clip(C, lo, hi)
+            return kozeny_carman(Cc, law.kappa0, self.porosity0, law.T0, law.a, law.C0, self.porosity_min)
         if self._interp is not None:
             return self._interp(Cc)
         inv = self._interp_inverse(Cc)

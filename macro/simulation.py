@@ -16,11 +16,13 @@ from macro.domain import Domain
 from macro.fem_import import MPI, dolfinx
 from macro.fields_io import FieldWriter
 from macro.flow import DarcySolver, FlowSolveError
+from macro.laws import OutsideTableError
 from macro.materials import CellMaterials, cell_materials
 from macro.mesh_loader import load_domain
 from macro.plots import cell_samples, section_picture
 from macro.schema import ConfigError
-from macro.state import Fields, make_fields, update_permeability, update_total
+from macro.state import Fields, make_fields, update_permeability
+from macro.table_laws import table_closure
 
 fem = dolfinx.fem
 
@@ -55,15 +57,6 @@ class Summary:
             self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
 
 
-def _table_closures():
-    """The table reader for laws not given explicitly (None until micro tables are wired in)."""
-    try:
-        from macro.table_laws import table_closure
-    except ImportError:
-        return None
-    return table_closure
-
-
 @dataclass
 class Simulation:
     case: Case
@@ -83,12 +76,13 @@ class Simulation:
             n_cells = domain.mesh.topology.index_map(domain.mesh.topology.dim).size_local + \
                 domain.mesh.topology.index_map(domain.mesh.topology.dim).num_ghosts
             try:
-                mats = cell_materials(case, domain, n_cells, _table_closures())
+                mats = cell_materials(case, domain, n_cells, table_closure)
             except (ValueError, KeyError) as exc:
                 if isinstance(exc, ConfigError):
                     raise
                 raise ConfigError(case.file, "constitutive", str(exc)) from None
             fields = make_fields(case, domain, mats)
+        summary.warnings.extend(mats.counters.notes)
         return cls(case, domain, mats, fields, summary, quiet)
 
     # ---- helpers ---------------------------------------------------------------------------------------------
@@ -174,7 +168,7 @@ class Simulation:
                 self.run_steady()
             self.summary.status = "ok"
             code = 0
-        except (NumericalFailure, FlowSolveError) as exc:
+        except (NumericalFailure, FlowSolveError, OutsideTableError) as exc:
             self.summary.status, self.summary.reason = "failed", str(exc)
             code = 1
         except Exception as exc:  # an unexpected error still leaves a summary behind

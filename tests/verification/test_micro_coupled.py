@@ -292,3 +292,27 @@ def test_tet_void_volume_closed_form():
     # moving vertex 1 along x: dV_tet/dx = 1/6 (face (0,2,3) area 1/2 times 1/3); the corner's
     # solid angle is unchanged by that motion (the edge direction stays +x): dOmega = 0
     assert np.isclose(g[1, 0], 1 / 6, rtol=1e-12)
+
+
+def test_fluid_momentum_balance_with_moving_fines(fcc_fines):
+    """Stokes flow carries no momentum: with fines moving (volume rates of any size) the fluid
+    forces on all spheres still add up to -grad p times the box volume (1e-10 relative)."""
+    pk = fcc_fines
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    fs = pfv_flow.FlowSystem(tri, MU)
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[pk.n_coarse:] = True
+    vel = np.zeros((pk.n, 3))
+    vel[pk.n_coarse:] = 0.05 * np.random.default_rng(0).normal(size=(pk.n_fines, 3))
+    rate = np.zeros(tri.n_cells)
+    cp.void_volume_rates(tri.tets, tri.shifts, pk.centers, pk.radii, pk.box, vel, moving, rate)
+    G = np.array([3e3, -2e3, 1e4])
+    for scale in (0.0, 1.0, 10.0):
+        lean = cp.LeanFlow(fs, G)
+        lean.solve(scale * rate)
+        total = lean.forces.sum(axis=0)
+        assert np.allclose(total, -G * pk.volume, rtol=0, atol=1e-10 * np.linalg.norm(G) * pk.volume)
+        if scale > 0:  # the motion really changed the forces on the fines
+            assert np.abs(lean.forces[pk.n_coarse:] - base).max() > 1e-3 * np.abs(base).max()
+        else:
+            base = lean.forces[pk.n_coarse:].copy()

@@ -469,29 +469,23 @@ class FinesTransport:
         # off-diagonal couplings (i, j) with the consistent mass and the artificial diffusion
         pattern = (abs(M) + abs(A) + abs(A.T)).tocoo()
         keep = pattern.row != pattern.col
-        self._fct_rows, self._fct_cols = pattern.row[keep], pattern.col[keep]
+        self._fct_rows = pattern.row[keep].astype(np.int64)
+        self._fct_cols = pattern.col[keep].astype(np.int64)
+        self._fct_starts = np.searchsorted(self._fct_rows, np.arange(n))  # rows are sorted (CSR order)
+        if np.any(np.bincount(self._fct_rows, minlength=n) == 0):
+            raise TransportSettingsError("transport scheme 'p1_fct' needs every dof coupled to a neighbour")
         self._fct_m = np.asarray(M[self._fct_rows, self._fct_cols]).ravel()
         self._fct_d = np.asarray(d[self._fct_rows, self._fct_cols]).ravel()
 
     def _fct_correct(self, c0: np.ndarray, dt: float, a: float) -> None:
         """Limited antidiffusion (Zalesak limiter on the linearised fluxes of the low-order solution); Ct is
         re-split locally so the exchange stays implicit, non-negative and conservative."""
+        from macro.fct import limited_correction
+
         cl = self.Cf.x.petsc_vec.array.copy()
-        rows, cols, m = self._fct_rows, self._fct_cols, self._m.array
-        rate = (cl - c0) / dt
-        f = self._fct_m * (rate[rows] - rate[cols]) + self._fct_d * (cl[rows] - cl[cols])
-        f[f * (cl[cols] - cl[rows]) > 0] = 0.0  # prelimiting: no flux down the gradient
-        n = cl.size
-        p_plus = np.bincount(rows, weights=np.maximum(f, 0.0), minlength=n)
-        p_minus = np.bincount(rows, weights=np.minimum(f, 0.0), minlength=n)
-        c_max, c_min = cl.copy(), cl.copy()
-        np.maximum.at(c_max, rows, cl[cols])
-        np.minimum.at(c_min, rows, cl[cols])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r_plus = np.where(p_plus > 0, np.minimum(1.0, m * (c_max - cl) / (dt * p_plus)), 1.0)
-            r_minus = np.where(p_minus < 0, np.minimum(1.0, m * (c_min - cl) / (dt * p_minus)), 1.0)
-        alpha = np.where(f > 0, np.minimum(r_plus[rows], r_minus[cols]), np.minimum(r_minus[rows], r_plus[cols]))
-        delta = dt * np.bincount(rows, weights=alpha * f, minlength=n) / m
+        delta = np.empty_like(cl)
+        limited_correction(cl, c0, dt, self._m.array, self._fct_rows, self._fct_cols, self._fct_starts,
+                           self._fct_m, self._fct_d, delta)
         if self.trapping:
             kf, kt = self._kf_dof, self._kt_dof
             x = a * kf / (1.0 + a * kt)

@@ -1,0 +1,65 @@
+"""One permeability point: skeleton + fixed fines -> power triangulation -> PFV flow -> kappa/d^2.
+
+This is what ``micro.sweep`` calls for ``effects: [flow]``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from micro.packing import insert_fines, make_skeleton
+from micro.pfv_flow import FlowSystem
+from micro.triangulation import periodic_power_triangulation
+
+
+def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: float, box,
+                viscosity: float, pressure_gradient: float, skeleton_params: dict | None = None,
+                solver: str = "auto", direction: int = 2) -> dict:
+    """Permeability of ``skeleton`` with fines at concentration ``C`` for one ``seed``.
+
+    The macroscopic gradient is ``-pressure_gradient`` [Pa/m] along axis ``direction`` (default z).
+    The seed drives both the skeleton (RND, *_star) and the fines insertion (seed + 1).
+    Returns a dict with kappa [m^2], kappa_over_d2 (along the gradient, mu |q| / |G| / d_c^2),
+    kappa_diag_over_d2 (the three diagonal entries of the tensor, for isotropy checks), porosity
+    (clean minus C), porosity_clean, C (achieved), n_coarse, n_fines, n_cells, n_pores and
+    timings {packing, triangulation, geometry, solve} [s].
+    Raises ``micro.packing.FinesInsertionError`` when C cannot be reached.
+    """
+    if pressure_gradient <= 0:
+        raise ValueError("kappa_point: pressure_gradient must be > 0")
+    t0 = time.perf_counter()
+    base = make_skeleton(skeleton, d_c, box, seed, **(skeleton_params or {}))
+    pk = insert_fines(base, C, d_c / d_over_df, seed + 1) if C > 0 else base
+    t1 = time.perf_counter()
+    tri = periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    t2 = time.perf_counter()
+    fs = FlowSystem(tri, viscosity, solver=solver)
+    t3 = time.perf_counter()
+    G = np.zeros(3)
+    G[direction] = -pressure_gradient
+    sol = fs.solve(G)
+    kappa = sol.permeability(viscosity)
+    t4 = time.perf_counter()
+    diag = np.diag(fs.permeability_tensor()) / d_c**2
+    return {
+        "skeleton": skeleton,
+        "seed": int(seed),
+        "C_target": float(C),
+        "C": pk.concentration,
+        "kappa": kappa,
+        "kappa_over_d2": kappa / d_c**2,
+        "kappa_diag_over_d2": [float(x) for x in diag],
+        "porosity": pk.porosity,
+        "porosity_clean": pk.porosity_clean,
+        "n_coarse": pk.n_coarse,
+        "n_fines": pk.n_fines,
+        "n_cells": tri.n_cells,
+        "n_pores": fs.n_pores,
+        "box": [float(x) for x in pk.box],
+        "residual": sol.residual,
+        "timings": {"packing": t1 - t0, "triangulation": t2 - t1,
+                    "geometry": fs.timings["geometry"] + fs.timings["assembly"],
+                    "factorization": fs.timings["factorization"],
+                    "solve": fs.timings["factorization"] + (t4 - t3)},
+    }

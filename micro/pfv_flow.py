@@ -1,0 +1,275 @@
+"""Periodic pore-scale finite-volume (PFV) flow on a power triangulation.
+
+Unknowns: one pressure P_A per pore (a cell, or a group of cells sharing one power centre, see
+``pfv_geometry``).  The pressure field is p = p_periodic + G.x with G the macroscopic gradient.  For
+a link between pore A and the image of pore B shifted by s (integer vector, ``link_shift``), the flux
+from A to B is Q = g (P_A - P_B - G.(s * box)) and mass balance of pore A reads
+
+    sum_links g (P_A - P_B) = -dV_A/dt + sum_links g G.(s * box)      (jump terms on the RHS)
+
+The periodic system is singular (constants): pore 0 is pinned to P = 0.  The sparse SPD matrix is
+factorised once per triangulation (MUMPS Cholesky through PETSc when available, else SuperLU), and
+``solve`` reuses the factorisation for any (G, dV/dt).
+Superficial velocity: q = (1/V) sum_links Q (z_b' - z_a) with z the cells' power centres (exact
+flux through any period plane when every pore balances).  kappa = mu |q| / |G|.
+Sphere forces (DESIGN 3): a facet with pressure drop dp = p_a - p_b' pushes each of its three spheres
+with dp (theta_i r_i^2 / 2 + A_fluid S_i / S) n (n from a to b); the sum over all spheres is -G V.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+import warnings
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit
+
+from micro.pfv_geometry import FacetGeometry, facet_geometry
+from micro.triangulation import PeriodicTriangulation
+
+
+@dataclass
+class FlowSolution:
+    """Result of one solve (SI units)."""
+
+    pore_pressure: np.ndarray  # (n_pores,) pressure of each pore (pore 0 pinned to 0) [Pa]
+    cell_pressure: np.ndarray  # (M,) pressure at each representative cell [Pa]
+    link_flux: np.ndarray  # (n_links,) volume flux from a to b' [m^3/s]
+    total_flux: np.ndarray  # (3,) sum_links Q (z_b' - z_a) [m^4/s] = q * V
+    q: np.ndarray  # (3,) superficial (Darcy) velocity [m/s]
+    grad_p: np.ndarray  # (3,) imposed macroscopic gradient [Pa/m]
+    residual: float  # max |pore flux imbalance| / max |link flux|
+
+    def permeability(self, viscosity: float) -> float:
+        """kappa = mu |q| / |grad P| [m^2]."""
+        return float(viscosity * np.linalg.norm(self.q) / np.linalg.norm(self.grad_p))
+
+
+def _petsc():
+    try:
+        import dolfinx_solver  # noqa: F401  (must precede petsc4py)
+        from petsc4py import PETSc
+        return PETSc
+    except Exception:  # pragma: no cover - depends on the installation
+        return None
+
+
+class _Mumps:
+    """Sequential MUMPS factorisation (PETSc) of a sparse scipy matrix, METIS ordering.
+
+    LU is used although K is SPD: with this MUMPS build it factorises ~1.7x faster than MUMPS
+    Cholesky on PFV matrices (measured, docs/micro_flow_performance.md)."""
+
+    _count = 0
+
+    def __init__(self, a: sp.csr_matrix, PETSc):
+        self.PETSc = PETSc
+        a = a.tocsr()
+        a.sort_indices()
+        self.mat = PETSc.Mat().createAIJ(size=a.shape, csr=(a.indptr.astype(PETSc.IntType),
+                                                           a.indices.astype(PETSc.IntType), a.data),
+                                         comm=PETSc.COMM_SELF)
+        self.mat.assemble()
+        _Mumps._count += 1
+        prefix = f"pfv{_Mumps._count}_"
+        opts = PETSc.Options()
+        opts[prefix + "mat_mumps_icntl_7"] = 5  # METIS ordering
+        ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(self.mat)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("mumps")
+        ksp.setFromOptions()
+        ksp.setUp()
+        del opts[prefix + "mat_mumps_icntl_7"]
+        self.ksp = ksp
+        self.x = self.mat.createVecRight()
+        self.b = self.mat.createVecLeft()
+
+    def __call__(self, rhs: np.ndarray) -> np.ndarray:
+        if rhs.ndim == 2:
+            return np.column_stack([self(rhs[:, j]) for j in range(rhs.shape[1])])
+        self.b.setArray(rhs)
+        self.ksp.solve(self.b, self.x)
+        return self.x.getArray().copy()
+
+
+class FlowSystem:
+    """Pressure system of one triangulation, factorised once.
+
+    ``solver``: "mumps" (PETSc MUMPS, METIS ordering), "splu" (scipy SuperLU, fine for small
+    systems) or "auto" (mumps if petsc4py imports, else splu).  ``merge_tol``: facets whose
+    power-centre distance is below merge_tol * (smallest radius of the facet) join their cells
+    into one pore (degenerate lattices, very short power-diagram edges); the default 0.03 changes
+    kappa by < 1e-4 relative on a 34k-sphere RND packing with fines (measured) and removes the
+    worst conductance contrasts.
+    Re-solving with another gradient or dV/dt reuses the factorisation (``solve``); after a
+    retriangulation build a new FlowSystem.
+    """
+
+    def __init__(self, tri: PeriodicTriangulation, viscosity: float,
+                 geometry: FacetGeometry | None = None, solver: str = "auto",
+                 merge_tol: float = 0.03):
+        if viscosity <= 0:
+            raise ValueError("FlowSystem: viscosity must be > 0")
+        t0 = time.perf_counter()
+        self.tri = tri
+        self.viscosity = float(viscosity)
+        self.geom = facet_geometry(tri, merge_tol=merge_tol) if geometry is None else geometry
+        t1 = time.perf_counter()
+        g = self.geom
+        self.link = np.flatnonzero((g.pore[g.a] != g.pore[g.b]) | np.any(g.link_shift != 0, axis=1))
+        A = g.pore[g.a[self.link]]
+        B = g.pore[g.b[self.link]]
+        cond = g.g_mu[self.link] / self.viscosity
+        if not np.all(np.isfinite(cond)):
+            raise ValueError("FlowSystem: non-finite conductance (zero-length link)")
+        # closed facets (spheres in contact) have zero fluid area; a floor far below any real
+        # conductance keeps pores that are closed on all sides from making K singular
+        if cond.size:
+            cond = np.maximum(cond, 1e-12 * float(np.median(cond)))
+        self.A, self.B, self.g = A, B, cond
+        self.jump_vec = g.link_shift[self.link] * tri.box  # (L,3) displacement of the jump
+        n = g.n_pores
+        self.n_pores = n
+        rows = np.concatenate([A, B, A, B])
+        cols = np.concatenate([A, B, B, A])
+        vals = np.concatenate([cond, cond, -cond, -cond])
+        K = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+        self.K = K
+        Kr = K[1:, 1:].tocsc()
+        # RHS per unit gradient component: b_A += g s_d, b_B -= g s_d
+        R = np.zeros((n, 3))
+        for d in range(3):
+            w = cond * self.jump_vec[:, d]
+            R[:, d] = np.bincount(A, weights=w, minlength=n) - np.bincount(B, weights=w, minlength=n)
+        self.R = R
+        # dipole vector of each link in cell power centres: z_b + s_raw*box - z_a
+        za = tri.power_centers[g.a[self.link]]
+        zb = tri.power_centers[g.b[self.link]] + g.shift_b[self.link] * tri.box
+        self.dipole = zb - za
+        self.pore_void_volume = np.bincount(g.pore, weights=g.cell_void_volume, minlength=n)
+        t2 = time.perf_counter()
+        if solver == "auto":
+            solver = "mumps" if _petsc() is not None else "splu"
+        if solver == "mumps":
+            PETSc = _petsc()
+            if PETSc is None:
+                raise ValueError("FlowSystem: solver 'mumps' needs petsc4py (dolfinx_solver)")
+            self._solve = _Mumps(Kr.tocsr(), PETSc)
+        elif solver == "splu":
+            lu = spla.splu(Kr, permc_spec="MMD_AT_PLUS_A")
+            self._solve = lu.solve
+        else:
+            raise ValueError(f"FlowSystem: solver must be 'auto', 'mumps' or 'splu', got {solver!r}")
+        self.solver = solver
+        t3 = time.perf_counter()
+        self.timings = {"geometry": t1 - t0, "assembly": t2 - t1, "factorization": t3 - t2}
+
+    # ------------------------------------------------------------------------------------------
+    def solve(self, grad_p, dvdt: np.ndarray | None = None) -> FlowSolution:
+        """Pressures and fluxes for macroscopic gradient ``grad_p`` (3,) [Pa/m] and cell volume
+        rates ``dvdt`` (M,) [m^3/s] (None: rigid skeleton).  The rates must sum to ~0 (periodic
+        box); their mean is removed in proportion to pore void volume and a warning is issued when
+        it exceeds 1e-8 of sum |dvdt|."""
+        G = np.asarray(grad_p, dtype=np.float64).reshape(3)
+        b = self.R @ G
+        if dvdt is not None:
+            dv = np.bincount(self.geom.pore, weights=np.asarray(dvdt, dtype=np.float64),
+                             minlength=self.n_pores)
+            tot = dv.sum()
+            scale = np.abs(dv).sum()
+            if scale > 0 and abs(tot) > 1e-8 * scale:
+                warnings.warn(f"FlowSystem.solve: dV/dt sums to {tot:.3e} (not conservative); "
+                              "mean removed", RuntimeWarning)
+            dv -= tot * self.pore_void_volume / self.pore_void_volume.sum()
+            b = b - dv
+        P = np.zeros(self.n_pores)
+        P[1:] = self._solve(b[1:])
+        dp = P[self.A] - P[self.B] - self.jump_vec @ G
+        Q = self.g * dp
+        total = Q @ self.dipole
+        V = float(np.prod(self.tri.box))
+        # balance check (every pore): outflow + dV/dt = 0
+        bal = np.bincount(self.A, weights=Q, minlength=self.n_pores) - np.bincount(
+            self.B, weights=Q, minlength=self.n_pores)
+        if dvdt is not None:
+            bal += dv
+        qmax = np.abs(Q).max() if Q.size else 1.0
+        res = float(np.abs(bal).max() / qmax) if qmax > 0 else 0.0
+        off = self.geom.cell_offset * self.tri.box
+        pc = P[self.geom.pore] - off @ G
+        return FlowSolution(P, pc, Q, total, total / V, G, res)
+
+    def sphere_forces(self, sol: FlowSolution, n_spheres: int | None = None) -> np.ndarray:
+        """(N,3) fluid forces on the spheres [N] (pressure on cut sectors + viscous share)."""
+        g = self.geom
+        N = self.tri.radii.shape[0] if n_spheres is None else n_spheres
+        pa = sol.cell_pressure[g.a]
+        pb = sol.cell_pressure[g.b] + (g.shift_b * self.tri.box) @ sol.grad_p
+        dp = pa - pb
+        F = np.zeros((N, 3))
+        _accumulate_forces(dp, g.spheres, g.sector_area, g.fluid_area, g.wetted_share, g.normal, F)
+        return F
+
+    def permeability(self, grad_p) -> float:
+        """kappa = mu |q| / |grad P| for a rigid skeleton [m^2]."""
+        return self.solve(grad_p).permeability(self.viscosity)
+
+    def permeability_tensor(self) -> np.ndarray:
+        """(3,3) kappa_ij = -mu q_i / G_j from three unit-gradient solves [m^2]."""
+        k = np.empty((3, 3))
+        for j in range(3):
+            G = np.zeros(3)
+            G[j] = 1.0
+            k[:, j] = -self.viscosity * self.solve(G).q
+        return k
+
+
+@njit(cache=True)
+def _accumulate_forces(dp, spheres, sector, fluid, share, normal, F):
+    for f in range(dp.shape[0]):
+        if dp[f] == 0.0:
+            continue
+        for i in range(3):
+            s = spheres[f, i]
+            c = dp[f] * (sector[f, i] + fluid[f] * share[f, i])
+            for d in range(3):
+                F[s, d] += c * normal[f, d]
+
+
+@njit(cache=True)
+def _volume_rate(tets, shifts, centers, box, vel, out):
+    m = tets.shape[0]
+    p = np.empty((4, 3))
+    for t in range(m):
+        for v in range(4):
+            for d in range(3):
+                p[v, d] = centers[tets[t, v], d] + shifts[t, v, d] * box[d]
+        a = p[1] - p[0]
+        b = p[2] - p[0]
+        c = p[3] - p[0]
+        g1 = np.array([b[1] * c[2] - b[2] * c[1], b[2] * c[0] - b[0] * c[2], b[0] * c[1] - b[1] * c[0]])
+        g2 = np.array([c[1] * a[2] - c[2] * a[1], c[2] * a[0] - c[0] * a[2], c[0] * a[1] - c[1] * a[0]])
+        g3 = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+        s = 0.0
+        for d in range(3):
+            v0 = vel[tets[t, 0], d]
+            s += g1[d] * (vel[tets[t, 1], d] - v0) + g2[d] * (vel[tets[t, 2], d] - v0) \
+                + g3[d] * (vel[tets[t, 3], d] - v0)
+        out[t] = s / 6.0
+
+
+def cell_volume_rate(tri: PeriodicTriangulation, velocities: np.ndarray,
+                     centers: np.ndarray | None = None) -> np.ndarray:
+    """dV/dt (M,) of every tetrahedron for sphere ``velocities`` (N,3) [m/s], at the current
+    ``centers`` (default: the triangulated ones).  Sums to zero to round-off (the box volume is
+    fixed) as long as the triangulation is valid."""
+    c = tri.centers if centers is None else np.asarray(centers, dtype=np.float64)
+    out = np.empty(tri.n_cells)
+    _volume_rate(tri.tets, tri.shifts, c, tri.box, np.asarray(velocities, dtype=np.float64), out)
+    return out

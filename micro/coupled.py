@@ -45,12 +45,14 @@ def _solid_angle_grad(a, b, c, grad):
     """Solid angle of the trihedron spanned by edge vectors a, b, c (Van Oosterom-Strackee,
     tan(Omega/2) = |a.(b x c)| / (abc + (a.b)c + (a.c)b + (b.c)a)); its gradients with respect to
     a, b, c are written to the rows of ``grad`` (3,3)."""
-    return _solid_angle_grad_s(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], grad)
+    return _solid_angle_grad_s(a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], grad, 0.0)
 
 
 @njit(cache=True, inline="always")
-def _solid_angle_grad_s(a0, a1, a2, b0, b1, b2, c0, c1, c2, grad):
-    """Scalar-argument version of :func:`_solid_angle_grad`."""
+def _solid_angle_grad_s(a0, a1, a2, b0, b1, b2, c0, c1, c2, grad, p):
+    """Scalar-argument version of :func:`_solid_angle_grad`.  ``p`` = +1 or -1: signed solid angle
+    2 atan2(p a.(b x c), D) of a corner whose reference orientation has sign p (negative once the
+    corner has inverted; smooth derivative through the inversion); ``p = 0``: unsigned."""
     la = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     lb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
     lc = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
@@ -64,7 +66,10 @@ def _solid_angle_grad_s(a0, a1, a2, b0, b1, b2, c0, c1, c2, grad):
     axb1 = a2 * b0 - a0 * b2
     axb2 = a0 * b1 - a1 * b0
     N = a0 * bxc0 + a1 * bxc1 + a2 * bxc2
-    s = 1.0 if N >= 0.0 else -1.0
+    if p == 0.0:
+        s = 1.0 if N >= 0.0 else -1.0
+    else:
+        s = p
     absN = s * N
     ab = a0 * b0 + a1 * b1 + a2 * b2
     ac = a0 * c0 + a1 * c1 + a2 * c2
@@ -91,8 +96,12 @@ def _solid_angle_grad_s(a0, a1, a2, b0, b1, b2, c0, c1, c2, grad):
 
 
 @njit(cache=True)
-def _void_volume_grad_into(x, r, g, e, sg):
-    """Void volume of tet x (4,3), radii r (4,); gradient into g (4,3); e (3,3), sg (3,3) scratch."""
+def _void_volume_grad_into(x, r, g, e, sg, signed):
+    """Void volume of tet x (4,3), radii r (4,); gradient into g (4,3); e (3,3), sg (3,3) scratch.
+
+    ``signed``: the tet is positively oriented by construction (the triangulation's cells) and
+    volume and solid angles are signed, so they stay smooth, and their sums over a periodic
+    triangulation stay invariant, even when a cell inverts; otherwise absolute values."""
     for d in range(3):
         e[0, d] = x[1, d] - x[0, d]
         e[1, d] = x[2, d] - x[0, d]
@@ -101,7 +110,10 @@ def _void_volume_grad_into(x, r, g, e, sg):
     c1 = e[1, 2] * e[2, 0] - e[1, 0] * e[2, 2]
     c2 = e[1, 0] * e[2, 1] - e[1, 1] * e[2, 0]
     vol6 = e[0, 0] * c0 + e[0, 1] * c1 + e[0, 2] * c2
-    s = (1.0 if vol6 >= 0.0 else -1.0) / 6.0
+    if signed:
+        s = 1.0 / 6.0
+    else:
+        s = (1.0 if vol6 >= 0.0 else -1.0) / 6.0
     v = s * vol6
     # d|V|/dx_1 = s (e2 x e3), d|V|/dx_2 = s (e3 x e1), d|V|/dx_3 = s (e1 x e2), x_0: minus the sum
     g[1, 0] = s * c0
@@ -122,9 +134,11 @@ def _void_volume_grad_into(x, r, g, e, sg):
         i1 = (k + 1) & 3
         i2 = (k + 2) & 3
         i3 = (k + 3) & 3
+        # corner k with edges to (k+1, k+2, k+3) mod 4: positive for even k in a positive tet
+        pk = (1.0 if (k & 1) == 0 else -1.0) if signed else 0.0
         om = _solid_angle_grad_s(x[i1, 0] - x[k, 0], x[i1, 1] - x[k, 1], x[i1, 2] - x[k, 2],
                                  x[i2, 0] - x[k, 0], x[i2, 1] - x[k, 1], x[i2, 2] - x[k, 2],
-                                 x[i3, 0] - x[k, 0], x[i3, 1] - x[k, 1], x[i3, 2] - x[k, 2], sg)
+                                 x[i3, 0] - x[k, 0], x[i3, 1] - x[k, 1], x[i3, 2] - x[k, 2], sg, pk)
         v -= f * om
         for d in range(3):
             g[i1, d] -= f * sg[0, d]
@@ -139,7 +153,7 @@ def tet_void_volume_and_grad(x, r):
     """Void volume |V_tet| - sum_k Omega_k r_k^3 / 3 of a tet with vertices x (4,3), radii r (4,)
     and its gradient (4,3) with respect to the vertex positions."""
     g = np.zeros((4, 3))
-    v = _void_volume_grad_into(x, r, g, np.empty((3, 3)), np.empty((3, 3)))
+    v = _void_volume_grad_into(x, r, g, np.empty((3, 3)), np.empty((3, 3)), False)
     return v, g
 
 
@@ -183,7 +197,7 @@ def void_volume_rates(tets, shifts, xall, rall, box, vel_all, moving, out):
         c2 = x[3, 2] - x[0, 2]
         if a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0) <= 0.0:
             n_inv += 1
-        _void_volume_grad_into(x, r, g, e, sg)
+        _void_volume_grad_into(x, r, g, e, sg, True)
         acc = 0.0
         for k in range(4):
             i = tets[t, k]
@@ -221,7 +235,7 @@ def void_volume_gradients(tets, shifts, xall, rall, box, moving, grad, active):
                 x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
         if _signed6(x) <= 0.0:
             n_inv += 1
-        _void_volume_grad_into(x, r, g, e, sg)
+        _void_volume_grad_into(x, r, g, e, sg, True)
         for k in range(4):
             w = 1.0 if moving[tets[t, k]] else 0.0
             for d in range(3):
@@ -289,7 +303,7 @@ def void_volumes(tets, shifts, xall, rall, box, out):
             r[k] = rall[i]
             for d in range(3):
                 x[k, d] = xall[i, d] + shifts[t, k, d] * box[d]
-        out[t] = _void_volume_grad_into(x, r, g, e, sg)
+        out[t] = _void_volume_grad_into(x, r, g, e, sg, True)
     return out
 
 
@@ -600,7 +614,8 @@ class _Flow:
         self.grad = np.zeros((self.tri.n_cells, 4, 3))
         self.active = np.zeros(self.tri.n_cells, dtype=np.bool_)
         self.fresh = True  # gradients not computed yet
-        self.n_faces_checked = int(np.count_nonzero(moving[self.tri.tets].any(axis=1))) * 4
+        self.n_active = int(np.count_nonzero(moving[self.tri.tets].any(axis=1)))
+        self.n_faces_checked = 4 * self.n_active
         self.t_tri = t1 - t0
         self.t_flow = time.perf_counter() - t1
         self.t_factor = t2 - t1
@@ -610,7 +625,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 pressure_gradient, stiffness: float, damping: float = 0.0, gravity=None,
                 dt_safety: float = 0.2, duration: float, sample_every: float, seed: int = 0,
                 retriangulate_every: int | None = None, check_every: int = 1,
-                nonregular_tolerance: float = 0.0, max_displacement: float | None = None,
+                nonregular_tolerance: float = 0.0, inversion_tolerance: float = 0.0,
+                max_displacement: float | None = None,
                 rate_refresh_every: int = 1, frozen=None, initial_velocities=None,
                 coupling: bool = True, record_forces: bool = False,
                 solver: str = "auto", dt: float | None = None, volume_rate: str = "void",
@@ -623,8 +639,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     (rho_f - rho_w) V g (the PFV pressure is the excess over hydrostatic).
     Time: dt = ``dt_safety`` x dt_crit (micro.dem) unless ``dt`` is given; ``duration`` [s];
     samples every ``sample_every`` [s] (rounded to whole steps), the first at t = 0.
-    Triangulation policy: rebuilt when a cell inverts (detected every step, by the volume-rate
-    kernel), when more than ``nonregular_tolerance`` of the faces touching fines lose local
+    Triangulation policy: rebuilt when more than ``inversion_tolerance`` of the cells touching
+    fines are inverted (0: at the first inversion; detected every step), when more than ``nonregular_tolerance`` of the faces touching fines lose local
     regularity (checked every ``check_every`` steps), when a
     fine moved more than ``max_displacement`` [m] since the build, or every ``retriangulate_every``
     steps.  The void-volume gradients (geometry of the volume rates) are recomputed every
@@ -678,7 +694,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     ext = np.zeros((F, 3))
     fluid = np.zeros((F, 3))
     counts = dict(steps=0, solves=0, retriangulations=0, retri_inverted=0, retri_nonregular=0,
-                  retri_displacement=0, retri_interval=0, nonregular_seen=0, max_contacts=0)
+                  retri_displacement=0, retri_interval=0, nonregular_seen=0, inverted_seen=0,
+                  max_contacts=0)
     tm = dict(contacts=0.0, triangulation=0.0, flow_setup=0.0, check=0.0, volume_rate=0.0,
               solve=0.0, forces=0.0, integration=0.0)
     tol = 1e-8 * float(2.0 * radii.max()) ** 2  # power-distance tolerance [m^2], >> lattice perturbation
@@ -706,7 +723,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                                           moving, flow.grad, flow.active)
         else:
             n_inv = count_inverted(flow.tri.tets, flow.tri.shifts, xall, box, flow.active)
-        if n_inv > 0:  # a cell inverted during this step: rebuild now, rates on the new cells
+        counts["inverted_seen"] = max(counts["inverted_seen"], n_inv)
+        if n_inv > inversion_tolerance * flow.n_active:  # rebuild now, rates on the new cells
             tm["volume_rate"] += time.perf_counter() - t0
             counts["retri_inverted"] += 1
             rebuild()
@@ -771,7 +789,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                                                       flow.opp_shift, xall, radii, box, moving, tol)
                 tm["check"] += time.perf_counter() - tc
                 counts["nonregular_seen"] = max(counts["nonregular_seen"], n_nonreg)
-                if n_inv > 0:
+                if n_inv > inversion_tolerance * flow.n_active:
                     why = "retri_inverted"
                 elif n_nonreg > nonregular_tolerance * max(flow.n_faces_checked, 1):
                     why = "retri_nonregular"

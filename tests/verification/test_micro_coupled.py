@@ -316,3 +316,25 @@ def test_fluid_momentum_balance_with_moving_fines(fcc_fines):
             assert np.abs(lean.forces[pk.n_coarse:] - base).max() > 1e-3 * np.abs(base).max()
         else:
             base = lean.forces[pk.n_coarse:].copy()
+
+
+def test_signed_rates_stay_conservative_through_inversions(fcc_fines):
+    """With cells inverted (fines moved far without retriangulation) the signed void-volume rates
+    still sum to zero (the signed volumes and solid angles of a periodic triangulation add up to
+    invariants), 1e-12 of sum |rate|; so a tolerated inversion cannot create or destroy fluid."""
+    pk = fcc_fines
+    tri = triangulation.periodic_power_triangulation(pk.centers, pk.radii, pk.box)
+    moving = np.zeros(pk.n, dtype=bool)
+    moving[pk.n_coarse:] = True
+    rng = np.random.default_rng(3)
+    x = pk.centers.copy()
+    x[pk.n_coarse:] += 4e-4 * rng.normal(size=(pk.n_fines, 3))  # > r_f: many inversions
+    vel = np.zeros((pk.n, 3))
+    vel[pk.n_coarse:] = rng.normal(size=(pk.n_fines, 3))
+    rate = np.zeros(tri.n_cells)
+    n_inv = cp.void_volume_rates(tri.tets, tri.shifts, x, pk.radii, pk.box, vel, moving, rate)
+    assert n_inv > 5
+    assert abs(rate.sum()) < 1e-12 * np.abs(rate).sum()
+    vv = np.zeros(tri.n_cells)
+    cp.void_volumes(tri.tets, tri.shifts, x, pk.radii, pk.box, vv)
+    assert np.isclose(vv.sum(), pk.porosity * pk.volume, rtol=1e-12)

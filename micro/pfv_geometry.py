@@ -195,6 +195,12 @@ def _facet_kernel(fa, fk, tets, shifts, nbr, nsh, pcs, centers, radii, box, loc,
         for i in range(3):
             fshare[f, i] = fshare[f, i] / wet if wet > 0.0 else 1.0 / 3.0
         vv = max(vbp - vs, 0.0)
+        if sec > area:
+            # circular sectors overflowing the triangle (obtuse facets): cap them at the triangle so
+            # that sectors + fluid area = triangle area (exact momentum balance of the forces)
+            for i in range(3):
+                fsec[f, i] *= area / sec
+            sec = fsec[f, 0] + fsec[f, 1] + fsec[f, 2]
         afl = max(area - sec, 0.0)
         L = math.sqrt((zb[0] - za[0]) ** 2 + (zb[1] - za[1]) ** 2 + (zb[2] - za[2]) ** 2)
         fvv[f] = vv

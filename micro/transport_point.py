@@ -6,18 +6,22 @@ Protocol (per skeleton, C, seed):
   1. skeleton from ``seed``, fines inserted with ``seed + 1`` (as ``micro.flow_point``);
   2. a flow solve with the fines fixed gives kappa and the pore water speed v_w0 = |q| / Phi, hence
      the transit time d_c / v_w0 that sets the run duration (``run.duration_over_transit``);
-  3. ``micro.coupled.run_coupled`` with the config's fluid, fines, contact and run settings; the
-     macroscopic gradient is +``forcing.pressure_gradient`` e_z, i.e. downward seepage along -z as
+  3. a spin-up from rest over 3 relaxation times tau = rho_f d_f^2 / (18 mu) (Stokes; about
+     0.06 s for the default sand-like fines, comparable to a transit time) is run and discarded,
+     so that the statistics see the transport regime, not the acceleration from rest;
+  4. ``micro.coupled.run_coupled`` from the spun-up state with the config's fluid, fines, contact
+     and run settings; the macroscopic gradient is +``forcing.pressure_gradient`` e_z, i.e. downward seepage along -z as
      in the oedo-permeameter (kappa along z, the axis micro.flow_point uses); with ``gravity`` in
      the effects the buoyant weight acts along -z too (with the flow);
      samples every transit/10 (at least 50 samples per run);
-  4. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
+  5. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
      / Phi from the run itself (q averaged over every step), trapped-state threshold
      ``statistics.speed_threshold_over_vw`` v_w and window ``statistics.window_over_transit``
      transit times (capped at a third of the record, reported as ``window_capped``).
 Void-volume gradients are refreshed every 10 steps (fines move ~1e-2 r_f in that time).
-Retriangulation policy used here: on any inverted cell, or when more than 5 % of the faces touching
-fines lost local regularity (checked every 10 steps); counts are reported.
+Retriangulation policy used here: when more than 0.1 % of the cells touching fines are inverted
+(signed volume rates keep the mass balance exact meanwhile) or more than 5 % of their faces lost
+local regularity (checked every 10 steps); counts are reported.
 """
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ import time
 import numpy as np
 
 from micro.coupled import run_coupled
-from micro.packing import insert_fines, make_skeleton
+from micro.packing import Packing, insert_fines, make_skeleton
 from micro.pfv_flow import FlowSystem
 from micro.statistics import trajectory_statistics
 from micro.triangulation import periodic_power_triangulation
@@ -34,17 +38,26 @@ from micro.triangulation import periodic_power_triangulation
 SAMPLES_PER_TRANSIT = 10
 MIN_SAMPLES = 50
 NONREGULAR_TOLERANCE = 0.05
+INVERSION_TOLERANCE = 1e-3
 CHECK_EVERY = 10
 RATE_REFRESH_EVERY = 10
+SPINUP_OVER_RELAXATION = 3.0
 
 
-def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None) -> dict:
+def stokes_relaxation_time(fine_density: float, d_f: float, viscosity: float) -> float:
+    """tau = m / (3 pi mu d_f) = rho_f d_f^2 / (18 mu): velocity relaxation time of a fine [s]."""
+    return fine_density * d_f ** 2 / (18.0 * viscosity)
+
+
+def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None,
+                    spinup_over_relaxation: float = SPINUP_OVER_RELAXATION) -> dict:
     """Coupled transport statistics of ``skeleton`` at concentration ``C`` for one ``seed``.
 
     ``config``: micro.sweep_config.SweepConfig.  Returns a dict with the keys micro.sweep needs
     (kappa_over_d2, n_fines, n_coarse, porosity, porosity_clean, stats = TrajectoryStats.to_dict())
     plus C, duration_over_transit, n_retriangulations, n_solves, n_steps, n_trapping_events,
-    v_w, transit_time, dt, dt_crit, counts and timings [s].
+    v_w, transit_time, dt, dt_crit, spin-up figures, counts and timings [s].
+    ``spinup_over_relaxation``: length of the discarded spin-up in relaxation times (0: none).
     """
     cfg = config
     if C <= 0:
@@ -67,13 +80,28 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
     duration = cfg.run.duration_over_transit * transit0
     t2 = time.perf_counter()
     gravity = np.array([0.0, 0.0, -9.81]) if "gravity" in cfg.effects else None
-    res = run_coupled(pk, viscosity=cfg.fluid.viscosity, fluid_density=cfg.fluid.density,
-                      fine_density=cfg.fines.density, pressure_gradient=G,
-                      stiffness=cfg.contact.stiffness, damping=cfg.contact.damping, gravity=gravity,
-                      dt_safety=cfg.run.dt_safety, duration=duration,
-                      sample_every=min(transit0 / SAMPLES_PER_TRANSIT, duration / MIN_SAMPLES), seed=seed,
-                      nonregular_tolerance=NONREGULAR_TOLERANCE, check_every=CHECK_EVERY,
-                      rate_refresh_every=RATE_REFRESH_EVERY, progress=progress)
+    kw = dict(viscosity=cfg.fluid.viscosity, fluid_density=cfg.fluid.density,
+              fine_density=cfg.fines.density, pressure_gradient=G, stiffness=cfg.contact.stiffness,
+              damping=cfg.contact.damping, gravity=gravity, dt_safety=cfg.run.dt_safety, seed=seed,
+              nonregular_tolerance=NONREGULAR_TOLERANCE, inversion_tolerance=INVERSION_TOLERANCE,
+              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY, progress=progress)
+    # spin-up from rest, discarded: fines relax to their transport velocity on tau = m / c
+    tau = stokes_relaxation_time(cfg.fines.density, d_c / cfg.fines.d_over_df, cfg.fluid.viscosity)
+    spin = cp_run = None
+    if spinup_over_relaxation > 0:
+        spin_d = spinup_over_relaxation * tau
+        cp_run = run_coupled(pk, duration=spin_d, sample_every=spin_d, **kw)
+        nc = pk.n_coarse
+        centers = pk.centers.copy()
+        centers[nc:] = np.mod(cp_run.positions[-1], pk.box)
+        centers[nc:][centers[nc:] >= pk.box] = 0.0
+        spin = Packing(centers, pk.radii, pk.box, nc, pk.skeleton)
+        v_start = cp_run.velocities[-1]
+    else:
+        spin, v_start = pk, None
+    t2b = time.perf_counter()
+    res = run_coupled(spin, duration=duration, initial_velocities=v_start,
+                      sample_every=min(transit0 / SAMPLES_PER_TRANSIT, duration / MIN_SAMPLES), **kw)
     t3 = time.perf_counter()
     v_w = float(res.q_mean @ e) / res.porosity
     transit = d_c / v_w
@@ -109,12 +137,17 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
         "window_capped": bool(window_capped),
         "window": window,
         "n_retriangulations": int(res.counts["retriangulations"]),
+        "spinup_time": 0.0 if cp_run is None else float(cp_run.times[-1]),
+        "spinup_steps": 0 if cp_run is None else int(cp_run.counts["steps"]),
+        "spinup_retriangulations": 0 if cp_run is None else int(cp_run.counts["retriangulations"]),
+        "relaxation_time": tau,
         "n_solves": int(res.counts["solves"]),
         "n_steps": int(res.counts["steps"]),
         "n_trapping_events": int(stats.n_trap_events),
         "dt": res.dt,
         "dt_crit": res.dt_crit,
         "counts": dict(res.counts),
-        "timings": {"packing": t1 - t0, "flow_fixed_fines": t2 - t1, "coupled": t3 - t2,
+        "timings": {"packing": t1 - t0, "flow_fixed_fines": t2 - t1, "spinup": t2b - t2,
+                    "coupled": t3 - t2b,
                     "statistics": t4 - t3, **{f"coupled_{k}": v for k, v in res.timings.items()}},
     }

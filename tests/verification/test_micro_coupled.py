@@ -237,8 +237,9 @@ def test_gravity_is_buoyant_weight(fcc_fines):
 
 
 def test_transport_point_tiny_config():
-    """transport_point end to end on a tiny configuration (1 FCC cell, 0.3 transit times):
-    returns the keys the sweep needs, finite lambda and delta with standard errors, counts."""
+    """transport_point end to end on a tiny configuration (1 FCC cell, spin-up 0.2 relaxation
+    times, 0.3 transit times): returns the keys the sweep needs, finite lambda and delta with
+    standard errors, counts; the spin-up really ran and moved the fines."""
     import dataclasses
 
     from micro.sweep_config import load_sweep_config
@@ -249,7 +250,9 @@ def test_transport_point_tiny_config():
     cfg = load_sweep_config(root / "tables" / "default_sweep.yaml")
     cfg = dataclasses.replace(cfg, box=tuple((k, 1) if k != "RND" else (k, v) for k, v in cfg.box),
                               run=dataclasses.replace(cfg.run, duration_over_transit=0.3))
-    r = transport_point("FCC", 0.02, 0, cfg)
+    r = transport_point("FCC", 0.02, 0, cfg, spinup_over_relaxation=0.2)
+    assert r["spinup_steps"] > 100 and np.isclose(r["spinup_time"], 0.2 * r["relaxation_time"],
+                                                  rtol=0.01)
     for k in ("kappa_over_d2", "n_fines", "n_coarse", "porosity", "porosity_clean", "stats",
               "duration_over_transit", "n_retriangulations", "n_trapping_events", "timings"):
         assert k in r

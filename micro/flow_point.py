@@ -4,6 +4,7 @@ This is what ``micro.sweep`` calls for ``effects: [flow]``.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 import time
 
 import numpy as np
@@ -11,6 +12,12 @@ import numpy as np
 from micro.packing import insert_fines, make_skeleton
 from micro.pfv_flow import FlowSystem
 from micro.triangulation import periodic_power_triangulation
+
+
+@lru_cache(maxsize=8)
+def _skeleton_cached(skeleton: str, d_c: float, box, seed: int, params: tuple):
+    """Skeletons are reused across concentrations of one seed (RND takes seconds to build)."""
+    return make_skeleton(skeleton, d_c, box, seed, **dict(params))
 
 
 def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: float, box,
@@ -29,7 +36,8 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
     if pressure_gradient <= 0:
         raise ValueError("kappa_point: pressure_gradient must be > 0")
     t0 = time.perf_counter()
-    base = make_skeleton(skeleton, d_c, box, seed, **(skeleton_params or {}))
+    params = tuple(sorted((skeleton_params or {}).items()))
+    base = _skeleton_cached(skeleton, float(d_c), box, int(seed), params)
     pk = insert_fines(base, C, d_c / d_over_df, seed + 1) if C > 0 else base
     t1 = time.perf_counter()
     tri = periodic_power_triangulation(pk.centers, pk.radii, pk.box)

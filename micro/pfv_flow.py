@@ -117,10 +117,12 @@ class FlowSystem:
         if viscosity <= 0:
             raise ValueError("FlowSystem: viscosity must be > 0")
         t0 = time.perf_counter()
+        c0 = time.process_time()
         self.tri = tri
         self.viscosity = float(viscosity)
         self.geom = facet_geometry(tri, merge_tol=merge_tol) if geometry is None else geometry
         t1 = time.perf_counter()
+        c1 = time.process_time()
         g = self.geom
         self.link = np.flatnonzero((g.pore[g.a] != g.pore[g.b]) | np.any(g.link_shift != 0, axis=1))
         A = g.pore[g.a[self.link]]
@@ -154,6 +156,7 @@ class FlowSystem:
         self.dipole = zb - za
         self.pore_void_volume = np.bincount(g.pore, weights=g.cell_void_volume, minlength=n)
         t2 = time.perf_counter()
+        c2 = time.process_time()
         if solver == "auto":
             solver = "mumps" if _petsc() is not None else "splu"
         if solver == "mumps":
@@ -168,7 +171,10 @@ class FlowSystem:
             raise ValueError(f"FlowSystem: solver must be 'auto', 'mumps' or 'splu', got {solver!r}")
         self.solver = solver
         t3 = time.perf_counter()
+        c3 = time.process_time()
         self.timings = {"geometry": t1 - t0, "assembly": t2 - t1, "factorization": t3 - t2}
+        # CPU time of this process (robust against other jobs on a shared machine)
+        self.cpu_timings = {"geometry": c1 - c0, "assembly": c2 - c1, "factorization": c3 - c2}
 
     # ------------------------------------------------------------------------------------------
     def solve(self, grad_p, dvdt: np.ndarray | None = None) -> FlowSolution:

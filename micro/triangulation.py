@@ -214,7 +214,9 @@ def periodic_power_triangulation(centers: np.ndarray, radii: np.ndarray, box, *,
                                                 qhull_options="Qbb Qt")
         t3 = time.perf_counter()
         timings = {"images": t1 - t0, "qhull": t2 - t1, "select": t3 - t2}
-        if res is not None:
+        # every representative is certified; a class whose certification ball leaves the halo
+        # can instead be missing altogether, which shows as a volume deficit
+        if res is not None and abs(math.fsum(res[3]) / np.prod(box) - 1.0) < 1e-9:
             break
         h *= 1.5
     else:

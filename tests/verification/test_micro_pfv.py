@@ -97,6 +97,24 @@ def test_sc_touching_vs_zick_homsy():
     assert np.abs(kt - np.diag(np.diag(kt))).max() < 1e-9 * k
 
 
+@pytest.mark.parametrize("c,K,err_max", [(0.45, 28.1, 0.40), (0.125, 4.292, 3.9)])
+def test_dilute_sc_error_recorded(c, K, err_max):
+    """PFV is a dense-packing model: vs Zick & Homsy the error grows as the lattice dilutes.
+
+    Measured (SC, 2 cells): c = 0.45: +37.0 %; c = 0.343: +97.5 %; c = 0.216: +199 %;
+    c = 0.125: +359 % (touching: -2.1 %).  The test fails if these grow beyond the recorded values
+    plus a margin.  The dilute case also needs the triangulation halo to grow (orthospheres of
+    radius ~1.4 d), which is part of what is checked."""
+    e = (math.pi / 6.0 / c) ** (1.0 / 3.0) - 1.0
+    p = make_skeleton("SC_star", D, 2, 0, enlargement=e, displacement=0.0)
+    assert 1.0 - p.porosity_clean == pytest.approx(c, rel=1e-12)
+    tri, fs = _system(p, solver="splu")
+    assert fs.n_pores == 8  # one pore per cube, the co-spherical tets merged
+    k = fs.permeability([0.0, 0.0, -1.0]) / D**2
+    err = k / (1.0 / (18.0 * c * K)) - 1.0
+    assert 0.0 < err < err_max
+
+
 def test_rnd_within_factor_two_of_kozeny_carman():
     p = make_skeleton("RND", D, 5, 2)
     tri, fs = _system(p)

@@ -7,7 +7,8 @@ side) with fines at C = 0.012-0.05, d_f = d_c / 8, contact stiffness 1e3 N/m, da
 dt = 0.2 dt_crit, gradient 1e4 Pa/m (the default sweep settings).
   * DEM: dry steps (no fluid) of fines with random velocities (0.05 m/s), seconds per fine per step.
   * coupled: run_coupled with the micro.transport_point policy (gradients refreshed every 10 steps,
-    regularity checked every 10 steps, rebuild on inversion or > 5 % non-regular faces); the step
+    regularity checked every 10 steps, rebuild when > 0.1 % of the cells are inverted or > 5 % of
+    the faces non-regular), fines moving (0.05 m/s along the flow + 0.02 m/s random); the step
     cost is split into contacts (cell list + forces), volume rates, solve (pressure system with the
     reused factorisation), forces (PFV forces on spheres), check (validity), integration and the
     rebuilds (triangulation and flow setup = geometry + factorisation), amortised over the steps.
@@ -32,7 +33,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from micro import coupled, dem, packing  # noqa: E402
-from micro.transport_point import CHECK_EVERY, NONREGULAR_TOLERANCE, RATE_REFRESH_EVERY  # noqa: E402
+from micro.transport_point import (CHECK_EVERY, INVERSION_TOLERANCE, NONREGULAR_TOLERANCE,  # noqa: E402
+                                   RATE_REFRESH_EVERY)
 
 D_C = 5e-3
 SIZES = [(1, 0.04), (2, 0.012), (2, 0.04), (3, 0.04), (4, 0.05)]  # (unit cells, C) ~ 1e2 .. 1e4 fines
@@ -52,20 +54,34 @@ def dem_cost(pk, n_steps: int) -> float:
                 dem.ContactLaw(1e3, 0.1), fine_vel=0.05 * rng.normal(size=(pk.n_fines, 3)))
     dt = 0.2 * d.critical_time_step()
     d.run(10, dt)  # compile / warm up
-    t0 = time.perf_counter()
-    d.run(n_steps, dt)
-    return (time.perf_counter() - t0) / n_steps / pk.n_fines
+    best = np.inf
+    for _ in range(3):  # best of three: the machine is shared
+        t0 = time.perf_counter()
+        d.run(n_steps, dt)
+        best = min(best, time.perf_counter() - t0)
+    return best / n_steps / pk.n_fines
 
 
-def coupled_cost(pk, n_steps: int) -> dict:
+def coupled_cost(pk, n_steps: int, repeats: int = 2) -> dict:
+    """Best of ``repeats`` runs (shared machine) of :func:`coupled_cost_once`."""
+    runs = [coupled_cost_once(pk, n_steps) for _ in range(repeats)]
+    return min(runs, key=lambda r: r["step_s"])
+
+
+def coupled_cost_once(pk, n_steps: int) -> dict:
     kw = dict(viscosity=1e-3, fluid_density=1000.0, fine_density=2650.0, pressure_gradient=1e4,
               stiffness=1e3, damping=0.1, dt_safety=0.2, seed=0,
-              nonregular_tolerance=NONREGULAR_TOLERANCE, check_every=CHECK_EVERY,
-              rate_refresh_every=RATE_REFRESH_EVERY)
+              nonregular_tolerance=NONREGULAR_TOLERANCE, inversion_tolerance=INVERSION_TOLERANCE,
+              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY)
+    # representative transport state: drift 0.05 m/s along the flow plus 0.02 m/s random
+    rng = np.random.default_rng(1)
+    v0 = 0.02 * rng.normal(size=(pk.n_fines, 3))
+    v0[:, 0] += 0.05
     m = dem.Dem(pk.centers[pk.n_coarse:], pk.radii[pk.n_coarse:], pk.centers[:pk.n_coarse],
                 pk.radii[:pk.n_coarse], pk.box, 2650.0, dem.ContactLaw(1e3, 0.1))
     dt = 0.2 * m.critical_time_step()
-    res = coupled.run_coupled(pk, duration=n_steps * dt, sample_every=n_steps * dt, dt=dt, **kw)
+    res = coupled.run_coupled(pk, duration=n_steps * dt, sample_every=n_steps * dt, dt=dt,
+                              initial_velocities=v0, **kw)
     t = res.timings
     steps = res.counts["steps"]
     n_rebuild = res.counts["retriangulations"]
@@ -97,13 +113,13 @@ def main(argv=None) -> int:
     rows = []
     warm = build(1, 0.04)  # JIT compilation and imports, not timed
     dem_cost(warm, 20)
-    coupled_cost(warm, 20)
+    coupled_cost(warm, 20, repeats=1)
     load0 = os.getloadavg()[0]
     for cells, C in sizes:
         pk = build(cells, C)
         F = pk.n_fines
         n_dem = max(200, int(2e6 / F)) if not a.quick else 200
-        n_cpl = max(40, int(4e4 / F)) if not a.quick else 20
+        n_cpl = max(100, int(1e5 / F)) if not a.quick else 20
         c_dem = dem_cost(pk, n_dem)
         cc = coupled_cost(pk, n_cpl)
         row = dict(n_fines=F, n_coarse=pk.n_coarse, cells=cells, C=round(pk.concentration, 4),
@@ -158,7 +174,9 @@ def main(argv=None) -> int:
           "FCC_star skeletons with fines d_f = d_c/8 inserted at C; stiffness 1e3 N/m, damping 0.1, "
           "dt = 0.2 dt_crit; coupled policy of `micro.transport_point` (void-volume gradients "
           f"refreshed every {RATE_REFRESH_EVERY} steps, regularity checked every {CHECK_EVERY} steps, "
-          f"rebuild on inversion or > {100 * NONREGULAR_TOLERANCE:.0f} % non-regular faces).", "",
+          f"rebuild when > {100 * INVERSION_TOLERANCE:.1f} % of the cells are inverted or > "
+          f"{100 * NONREGULAR_TOLERANCE:.0f} % of the faces non-regular); fines moving at 0.05 m/s "
+          "along the flow plus 0.02 m/s random.", "",
           "| fines | coarse | C | DEM s/fine/step | coupled step [ms] | coupled s/fine/step | "
           + " | ".join(f"{k} %" for k in STAGES) + " | rebuilds | first triangulation [s] | "
           "first flow setup [s] |",

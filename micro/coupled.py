@@ -538,13 +538,22 @@ class LeanFlow:
         self.q = np.zeros(3)
 
     def solve(self, dvdt) -> np.ndarray:
+        self.pressures(dvdt)
+        self.forces_and_q()
+        return self.P
+
+    def pressures(self, dvdt) -> np.ndarray:
+        """Pore pressures for the volume rates ``dvdt`` (M,) (pore 0 pinned to 0)."""
         _pore_rhs(self.b0, self.pore, dvdt, self.pvv, self.pvv_sum, self.rhs)
         self.P[1:] = self.fs._solve(self.rhs[1:])
+        return self.P
+
+    def forces_and_q(self) -> None:
+        """Sphere forces and Darcy velocity of the current pressures into ``forces`` and ``q``."""
         _forces_and_q(self.P, self.pore, self.off_g, self.fa, self.fb, self.jump_f, self.spheres,
                       self.sector, self.fluid, self.share, self.normal, self.la, self.lb, self.lg,
                       self.jump_l, self.dipole, self.n_skip, self.forces, self.qtot)
         self.q[:] = self.qtot / self.volume
-        return self.P
 
 
 # ------------------------------------------------------------------------------ driver
@@ -640,16 +649,17 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     Time: dt = ``dt_safety`` x dt_crit (micro.dem) unless ``dt`` is given; ``duration`` [s];
     samples every ``sample_every`` [s] (rounded to whole steps), the first at t = 0.
     Triangulation policy: rebuilt when more than ``inversion_tolerance`` of the cells touching
-    fines are inverted (0: at the first inversion; detected every step), when more than ``nonregular_tolerance`` of the faces touching fines lose local
-    regularity (checked every ``check_every`` steps), when a
-    fine moved more than ``max_displacement`` [m] since the build, or every ``retriangulate_every``
-    steps.  The void-volume gradients (geometry of the volume rates) are recomputed every
-    ``rate_refresh_every`` steps (1: exact every step) and right after a rebuild; inversion is
-    checked every step.  ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors,
-    the fluid volume the mass balance is about) or "tet" (rate of the tetrahedron volume only, as
-    YADE's FlowEngine does).  ``frozen``: indices of fines held fixed; ``initial_velocities``
-    (F,3) [m/s] (default at rest).  ``coupling=False``: no fluid (dry DEM, for
-    tests and benchmarks).  ``seed`` is recorded (the run itself is deterministic).
+    fines are inverted (0: at the first inversion; tested every step), when more than
+    ``nonregular_tolerance`` of their faces lost local regularity (tested every ``check_every``
+    steps), when a fine moved more than ``max_displacement`` [m] since the build, or every
+    ``retriangulate_every`` steps.  The void-volume gradients (geometry of the volume rates) are
+    recomputed every ``rate_refresh_every`` steps (1: exact every step) and after a rebuild.
+    ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors, the
+    fluid volume the mass balance is about) or "tet" (tetrahedron volume only, as YADE's
+    FlowEngine).  ``frozen``: indices of fines held fixed; ``initial_velocities`` (F,3) [m/s]
+    (default at rest).  ``coupling=False``: no fluid (dry DEM, for tests and benchmarks).
+    ``seed`` is recorded (the run itself is deterministic).  Timings: ``solve`` is the pressure
+    solve with the reused factorisation, ``forces`` the PFV forces and Darcy flux.
     """
     t_start = time.perf_counter()
     nc = int(packing.n_coarse)
@@ -662,6 +672,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     if duration <= 0 or sample_every <= 0:
         raise ValueError("run_coupled: duration and sample_every must be > 0")
     G = gradient_vector(pressure_gradient)
+    if check_every < 1 or rate_refresh_every < 1:
+        raise ValueError("run_coupled: check_every and rate_refresh_every must be >= 1")
     if volume_rate not in ("void", "tet"):
         raise ValueError(f"run_coupled: volume_rate must be 'void' or 'tet', got {volume_rate!r}")
     rate_radii = radii if volume_rate == "void" else np.zeros_like(radii)
@@ -735,8 +747,9 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
             flow.fresh = False
         rates_from_gradients(flow.tri.tets, flow.grad, flow.active, vel_all, flow.dvdt)
         t1 = time.perf_counter()
-        flow.lean.solve(flow.dvdt)
+        flow.lean.pressures(flow.dvdt)
         t2 = time.perf_counter()
+        flow.lean.forces_and_q()
         fluid[:] = flow.lean.forces[nc:]
         t3 = time.perf_counter()
         tm["volume_rate"] += t1 - t0

@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from micro import coupled, dem, packing  # noqa: E402
-from micro.transport_point import (CHECK_EVERY, INVERSION_TOLERANCE, NONREGULAR_TOLERANCE,  # noqa: E402
-                                   RATE_REFRESH_EVERY)
+from micro.transport_point import (CHECK_EVERY, FLOW_EVERY, INVERSION_TOLERANCE,  # noqa: E402
+                                   NONREGULAR_TOLERANCE, RATE_REFRESH_EVERY)
 
 D_C = 5e-3
 SIZES = [(1, 0.04), (2, 0.012), (2, 0.04), (3, 0.04), (4, 0.05)]  # (unit cells, C) ~ 1e2 .. 1e4 fines
@@ -62,17 +62,17 @@ def dem_cost(pk, n_steps: int) -> float:
     return best / n_steps / pk.n_fines
 
 
-def coupled_cost(pk, n_steps: int, repeats: int = 2) -> dict:
+def coupled_cost(pk, n_steps: int, repeats: int = 2, flow_every: int = 1) -> dict:
     """Best of ``repeats`` runs (shared machine) of :func:`coupled_cost_once`."""
-    runs = [coupled_cost_once(pk, n_steps) for _ in range(repeats)]
+    runs = [coupled_cost_once(pk, n_steps, flow_every) for _ in range(repeats)]
     return min(runs, key=lambda r: r["step_s"])
 
 
-def coupled_cost_once(pk, n_steps: int) -> dict:
+def coupled_cost_once(pk, n_steps: int, flow_every: int = 1) -> dict:
     kw = dict(viscosity=1e-3, fluid_density=1000.0, fine_density=2650.0, pressure_gradient=1e4,
               stiffness=1e3, damping=0.1, dt_safety=0.2, seed=0,
               nonregular_tolerance=NONREGULAR_TOLERANCE, inversion_tolerance=INVERSION_TOLERANCE,
-              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY)
+              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY, flow_every=flow_every)
     # representative transport state: drift 0.05 m/s along the flow plus 0.02 m/s random
     rng = np.random.default_rng(1)
     v0 = 0.02 * rng.normal(size=(pk.n_fines, 3))
@@ -122,15 +122,18 @@ def main(argv=None) -> int:
         n_cpl = max(100, int(1e5 / F)) if not a.quick else 20
         c_dem = dem_cost(pk, n_dem)
         cc = coupled_cost(pk, n_cpl)
+        cc10 = coupled_cost(pk, max(n_cpl, 10 * FLOW_EVERY), repeats=1, flow_every=FLOW_EVERY)
         row = dict(n_fines=F, n_coarse=pk.n_coarse, cells=cells, C=round(pk.concentration, 4),
                    dem_s_per_fine_step=c_dem, coupled_step_s=cc["step_s"],
                    coupled_s_per_fine_step=cc["step_s"] / F, coupled_steps=cc["steps"],
+                   coupled_interval_step_s=cc10["step_s"],
                    rebuilds_during=cc["rebuilds"], build_triangulation_s=cc["build_triangulation_s"],
                    build_flow_setup_s=cc["build_flow_setup_s"])
         for k in STAGES:
             row[f"share_{k}"] = cc["per_step"][k] / cc["step_s"]
         rows.append(row)
         print(f"F={F:6d}  DEM {c_dem:.2e} s/fine/step  coupled step {cc['step_s'] * 1e3:8.2f} ms  "
+              f"(flow every {FLOW_EVERY}: {cc10['step_s'] * 1e3:7.2f} ms)  "
               + "  ".join(f"{k} {100 * row['share_' + k]:4.1f}%" for k in STAGES), flush=True)
     load1 = os.getloadavg()[0]
     out = Path(a.out)
@@ -146,7 +149,9 @@ def main(argv=None) -> int:
     Fs = np.array([r["n_fines"] for r in rows], dtype=float)
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
     ax[0].loglog(Fs, [r["dem_s_per_fine_step"] for r in rows], "o-", label="DEM (dry)")
-    ax[0].loglog(Fs, [r["coupled_s_per_fine_step"] for r in rows], "s-", label="coupled DEM-PFV")
+    ax[0].loglog(Fs, [r["coupled_s_per_fine_step"] for r in rows], "s-", label="coupled, flow every step")
+    ax[0].loglog(Fs, [r["coupled_interval_step_s"] / r["n_fines"] for r in rows], "^-",
+                 label=f"coupled, flow every {FLOW_EVERY} steps")
     ax[0].axhspan(4e-7, 5e-7, color="0.8", label="YADE DEM anchor")
     ax[0].set_xlabel("number of fines")
     ax[0].set_ylabel("s per fine per step")
@@ -173,25 +178,30 @@ def main(argv=None) -> int:
           "(a load above 1 per core inflates every number).", "",
           "FCC_star skeletons with fines d_f = d_c/8 inserted at C; stiffness 1e3 N/m, damping 0.1, "
           "dt = 0.2 dt_crit; coupled policy of `micro.transport_point` (void-volume gradients "
-          f"refreshed every {RATE_REFRESH_EVERY} steps, regularity checked every {CHECK_EVERY} steps, "
-          f"rebuild when > {100 * INVERSION_TOLERANCE:.1f} % of the cells are inverted or > "
+          f"refreshed every {RATE_REFRESH_EVERY} flow solve(s), regularity checked every "
+          f"{CHECK_EVERY} flow solve(s), rebuild when > {100 * INVERSION_TOLERANCE:.1f} % of the cells are inverted or > "
           f"{100 * NONREGULAR_TOLERANCE:.0f} % of the faces non-regular); fines moving at 0.05 m/s "
-          "along the flow plus 0.02 m/s random.", "",
+          "along the flow plus 0.02 m/s random.  `coupled step` solves the flow every step (the "
+          f"full coupling); the last column solves it every {FLOW_EVERY} steps (the coupling "
+          "interval micro.transport_point uses), amortised per step.", "",
           "| fines | coarse | C | DEM s/fine/step | coupled step [ms] | coupled s/fine/step | "
           + " | ".join(f"{k} %" for k in STAGES) + " | rebuilds | first triangulation [s] | "
-          "first flow setup [s] |",
-          "|" + "---|" * (6 + len(STAGES) + 3)]
+          f"first flow setup [s] | step, flow every {FLOW_EVERY} [ms] |",
+          "|" + "---|" * (6 + len(STAGES) + 4)]
     for r in rows:
         md.append(f"| {r['n_fines']} | {r['n_coarse']} | {r['C']} | {r['dem_s_per_fine_step']:.2e} | "
                   f"{r['coupled_step_s'] * 1e3:.2f} | {r['coupled_s_per_fine_step']:.2e} | "
                   + " | ".join(f"{100 * r['share_' + k]:.1f}" for k in STAGES)
                   + f" | {r['rebuilds_during']} in {r['coupled_steps']} steps | "
-                  f"{r['build_triangulation_s']:.3f} | {r['build_flow_setup_s']:.3f} |")
+                  f"{r['build_triangulation_s']:.3f} | {r['build_flow_setup_s']:.3f} | "
+                  f"{r['coupled_interval_step_s'] * 1e3:.2f} |")
     big = rows[-1]
     md += ["", "Anchors and targets (issue 5): YADE DEM 4-5e-7 s per particle per step; DEM here "
            f"{min(r['dem_s_per_fine_step'] for r in rows):.2e} - {max(r['dem_s_per_fine_step'] for r in rows):.2e}"
            f" s per fine per step.  Coupled step with {big['n_fines']} fines: "
-           f"{big['coupled_step_s'] * 1e3:.1f} ms (target under 20 ms for 1e4 fines).", "",
+           f"{big['coupled_step_s'] * 1e3:.1f} ms with the flow solved every step, "
+           f"{big['coupled_interval_step_s'] * 1e3:.1f} ms per step with the flow solved every "
+           f"{FLOW_EVERY} steps (target under 20 ms for 1e4 fines).", "",
            "Shares: `triangulation` and `flow_setup` are the rebuilds during the run, amortised per "
            "step (the first build is listed separately); `solve` is the pressure solve with the "
            "reused factorisation; `volume_rate` the pore volume rates (and inversion test); "

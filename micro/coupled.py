@@ -636,7 +636,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 retriangulate_every: int | None = None, check_every: int = 1,
                 nonregular_tolerance: float = 0.0, inversion_tolerance: float = 0.0,
                 max_displacement: float | None = None,
-                rate_refresh_every: int = 1, frozen=None, initial_velocities=None,
+                rate_refresh_every: int = 1, flow_every: int = 1, frozen=None,
+                initial_velocities=None,
                 coupling: bool = True, record_forces: bool = False,
                 solver: str = "auto", dt: float | None = None, volume_rate: str = "void",
                 progress=None) -> CoupledResult:
@@ -651,15 +652,18 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     Triangulation policy: rebuilt when more than ``inversion_tolerance`` of the cells touching
     fines are inverted (0: at the first inversion; tested every step), when more than
     ``nonregular_tolerance`` of their faces lost local regularity (tested every ``check_every``
-    steps), when a fine moved more than ``max_displacement`` [m] since the build, or every
+    flow solves), when a fine moved more than ``max_displacement`` [m] since the build, or every
     ``retriangulate_every`` steps.  The void-volume gradients (geometry of the volume rates) are
-    recomputed every ``rate_refresh_every`` steps (1: exact every step) and after a rebuild.
+    recomputed every ``rate_refresh_every`` flow solves (1: exact every time) and after a rebuild.
     ``volume_rate``: "void" (default: rate of the void volume, tet minus sphere sectors, the
     fluid volume the mass balance is about) or "tet" (tetrahedron volume only, as YADE's
     FlowEngine).  ``frozen``: indices of fines held fixed; ``initial_velocities`` (F,3) [m/s]
     (default at rest).  ``coupling=False``: no fluid (dry DEM, for tests and benchmarks).
     ``seed`` is recorded (the run itself is deterministic).  Timings: ``solve`` is the pressure
     solve with the reused factorisation, ``forces`` the PFV forces and Darcy flux.
+    ``flow_every``: coupling interval; the flow is solved (with the current volume rates) every
+    ``flow_every`` steps and its forces are held in between (1: every step, the full coupling;
+    larger values trade accuracy for time, the drag relaxation time m/c being ~1e4 steps).
     """
     t_start = time.perf_counter()
     nc = int(packing.n_coarse)
@@ -672,8 +676,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     if duration <= 0 or sample_every <= 0:
         raise ValueError("run_coupled: duration and sample_every must be > 0")
     G = gradient_vector(pressure_gradient)
-    if check_every < 1 or rate_refresh_every < 1:
-        raise ValueError("run_coupled: check_every and rate_refresh_every must be >= 1")
+    if check_every < 1 or rate_refresh_every < 1 or flow_every < 1:
+        raise ValueError("run_coupled: check_every, rate_refresh_every and flow_every must be >= 1")
     if volume_rate not in ("void", "tet"):
         raise ValueError(f"run_coupled: volume_rate must be 'void' or 'tet', got {volume_rate!r}")
     rate_radii = radii if volume_rate == "void" else np.zeros_like(radii)
@@ -775,6 +779,7 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
     has_ext = coupling or dem.has_body
     sample(0)
     since_build = 0
+    n_eval = 0  # flow evaluations after the initial one
     for step in range(1, n_steps + 1):
         t0 = time.perf_counter()
         total_external(fluid, dem.body, dem.has_body, ext)
@@ -790,12 +795,14 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
         tm["contacts"] += t2 - t1
         if coupling:
             since_build += 1
+        if coupling and step % flow_every == 0:
+            n_eval += 1
             why = None
             if retriangulate_every is not None and since_build >= retriangulate_every:
                 why = "retri_interval"
             elif max_displacement is not None and _max_displacement(dem.upos, upos_build) > max_displacement:
                 why = "retri_displacement"
-            elif step % check_every == 0:
+            elif n_eval % check_every == 0:
                 tc = time.perf_counter()
                 _continuous_positions(xall, nc, pos_build, dem.upos, upos_build, dem.vel, vel_all)
                 n_inv, n_nonreg = check_triangulation(flow.tri.tets, flow.tri.shifts, flow.opp,
@@ -810,7 +817,8 @@ def run_coupled(packing, *, viscosity: float, fluid_density: float, fine_density
                 counts[why] += 1
                 rebuild()
                 since_build = 0
-            sol = fluid_forces(step % rate_refresh_every == 0)
+            sol = fluid_forces(n_eval % rate_refresh_every == 0)
+        if coupling:
             q_sum += sol.q
         t3 = time.perf_counter()
         total_external(fluid, dem.body, dem.has_body, ext)

@@ -18,10 +18,12 @@ Protocol (per skeleton, C, seed):
      / Phi from the run itself (q averaged over every step), trapped-state threshold
      ``statistics.speed_threshold_over_vw`` v_w and window ``statistics.window_over_transit``
      transit times (capped at a third of the record, reported as ``window_capped``).
-Void-volume gradients are refreshed every 10 steps (fines move ~1e-2 r_f in that time).
+Coupling interval: the flow is solved every 10 DEM steps (exact volume rates at each solve) and its
+forces held in between; the drag relaxation time is ~1e4 steps, and the ensemble drift differs
+from the every-step coupling by ~1e-3 (tests/verification/test_micro_coupled.py).
 Retriangulation policy used here: when more than 0.1 % of the cells touching fines are inverted
 (signed volume rates keep the mass balance exact meanwhile) or more than 5 % of their faces lost
-local regularity (checked every 10 steps); counts are reported.
+local regularity (checked at every flow solve); counts are reported.
 """
 from __future__ import annotations
 
@@ -39,8 +41,9 @@ SAMPLES_PER_TRANSIT = 10
 MIN_SAMPLES = 50
 NONREGULAR_TOLERANCE = 0.05
 INVERSION_TOLERANCE = 1e-3
-CHECK_EVERY = 10
-RATE_REFRESH_EVERY = 10
+FLOW_EVERY = 10
+CHECK_EVERY = 1
+RATE_REFRESH_EVERY = 1
 SPINUP_OVER_RELAXATION = 3.0
 
 
@@ -84,7 +87,8 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
               fine_density=cfg.fines.density, pressure_gradient=G, stiffness=cfg.contact.stiffness,
               damping=cfg.contact.damping, gravity=gravity, dt_safety=cfg.run.dt_safety, seed=seed,
               nonregular_tolerance=NONREGULAR_TOLERANCE, inversion_tolerance=INVERSION_TOLERANCE,
-              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY, progress=progress)
+              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY, flow_every=FLOW_EVERY,
+              progress=progress)
     # spin-up from rest, discarded: fines relax to their transport velocity on tau = m / c
     tau = stokes_relaxation_time(cfg.fines.density, d_c / cfg.fines.d_over_df, cfg.fluid.viscosity)
     spin = cp_run = None

@@ -341,3 +341,21 @@ def test_signed_rates_stay_conservative_through_inversions(fcc_fines):
     vv = np.zeros(tri.n_cells)
     cp.void_volumes(tri.tets, tri.shifts, x, pk.radii, pk.box, vv)
     assert np.isclose(vv.sum(), pk.porosity * pk.volume, rtol=1e-12)
+
+
+def test_coupling_interval_keeps_ensemble_drift(fcc_fines):
+    """Solving the flow every 10 steps (forces held in between) changes the ensemble mean
+    displacement by less than 1 % (measured 0.15 %) over 2000 steps: the drag relaxation time is
+    ~1e4 steps.  Individual trajectories diverge by collisions (chaos), not systematically."""
+    rng = np.random.default_rng(5)
+    v0 = 0.02 * rng.normal(size=(fcc_fines.n_fines, 3))
+    v0[:, 0] += 0.05
+    kw = base_kw(duration=1e-2, sample_every=1e-3, initial_velocities=v0, nonregular_tolerance=1.0,
+                 inversion_tolerance=1.0)
+    every = cp.run_coupled(fcc_fines, **kw)
+    interval = cp.run_coupled(fcc_fines, **kw, flow_every=10)
+    assert interval.counts["solves"] < every.counts["solves"] / 9
+    m1 = (every.positions[-1] - every.positions[0]).mean(axis=0)
+    m10 = (interval.positions[-1] - interval.positions[0]).mean(axis=0)
+    assert abs(m10[0] - m1[0]) < 1e-2 * abs(m1[0])
+    assert np.isclose(interval.q_mean[0], every.q_mean[0], rtol=1e-2)

@@ -138,18 +138,12 @@ class FlowSystem:
         self.jump_vec = g.link_shift[self.link] * tri.box  # (L,3) displacement of the jump
         n = g.n_pores
         self.n_pores = n
-        rows = np.concatenate([A, B, A, B])
-        cols = np.concatenate([A, B, B, A])
-        vals = np.concatenate([cond, cond, -cond, -cond])
-        K = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
-        self.K = K
-        Kr = K[1:, 1:].tocsc()
+        indptr, indices, data = _assemble_reduced(A, B, cond, n)
+        # K without the pinned pore 0 (symmetric positive definite)
+        Kr = sp.csr_matrix((data, indices, indptr), shape=(n - 1, n - 1))
+        self.K_reduced = Kr
         # RHS per unit gradient component: b_A += g s_d, b_B -= g s_d
-        R = np.zeros((n, 3))
-        for d in range(3):
-            w = cond * self.jump_vec[:, d]
-            R[:, d] = np.bincount(A, weights=w, minlength=n) - np.bincount(B, weights=w, minlength=n)
-        self.R = R
+        self.R = _jump_rhs(A, B, cond, self.jump_vec, n)
         # dipole vector of each link in cell power centres: z_b + s_raw*box - z_a
         za = tri.power_centers[g.a[self.link]]
         zb = tri.power_centers[g.b[self.link]] + g.shift_b[self.link] * tri.box
@@ -163,9 +157,9 @@ class FlowSystem:
             PETSc = _petsc()
             if PETSc is None:
                 raise ValueError("FlowSystem: solver 'mumps' needs petsc4py (dolfinx_solver)")
-            self._solve = _Mumps(Kr.tocsr(), PETSc)
+            self._solve = _Mumps(Kr, PETSc)
         elif solver == "splu":
-            lu = spla.splu(Kr, permc_spec="MMD_AT_PLUS_A")
+            lu = spla.splu(Kr.tocsc(), permc_spec="MMD_AT_PLUS_A")
             self._solve = lu.solve
         else:
             raise ValueError(f"FlowSystem: solver must be 'auto', 'mumps' or 'splu', got {solver!r}")
@@ -234,6 +228,88 @@ class FlowSystem:
             G[j] = 1.0
             k[:, j] = -self.viscosity * self.solve(G).q
         return k
+
+
+@njit(cache=True)
+def _assemble_reduced(A, B, g, n):
+    """CSR of the pore Laplacian sum_links g (e_A - e_B)(e_A - e_B)^T without row/column 0.
+
+    Duplicate links are summed; self-links (A == B, a pore touching its own image) cancel."""
+    cnt = np.zeros(n + 1, dtype=np.int64)
+    for l in range(A.shape[0]):
+        if A[l] != B[l]:
+            cnt[A[l] + 1] += 1
+            cnt[B[l] + 1] += 1
+    start = np.cumsum(cnt)
+    cols = np.empty(start[n], dtype=np.int64)
+    vals = np.empty(start[n])
+    fill = start[:n].copy()
+    diag = np.zeros(n)
+    for l in range(A.shape[0]):
+        a = A[l]
+        b = B[l]
+        if a == b:
+            continue
+        diag[a] += g[l]
+        diag[b] += g[l]
+        cols[fill[a]] = b
+        vals[fill[a]] = -g[l]
+        fill[a] += 1
+        cols[fill[b]] = a
+        vals[fill[b]] = -g[l]
+        fill[b] += 1
+    maxdeg = 0
+    for i in range(n):
+        if start[i + 1] - start[i] > maxdeg:
+            maxdeg = start[i + 1] - start[i]
+    sc = np.empty(maxdeg + 1, dtype=np.int64)
+    sv = np.empty(maxdeg + 1)
+    indptr = np.zeros(n, dtype=np.int64)
+    indices = np.empty(start[n] + n, dtype=np.int32)
+    data = np.empty(start[n] + n)
+    pos = 0
+    for i in range(1, n):
+        sc[0] = i  # the scratch list stays sorted (insertion), starting with the diagonal
+        sv[0] = diag[i]
+        k = 1
+        for e in range(start[i], start[i + 1]):
+            c = cols[e]
+            if c == 0:
+                continue
+            # insertion into the sorted scratch list, merging duplicates
+            j = k - 1
+            found = False
+            for q in range(k):
+                if sc[q] == c:
+                    sv[q] += vals[e]
+                    found = True
+                    break
+            if found:
+                continue
+            while j >= 0 and sc[j] > c:
+                sc[j + 1] = sc[j]
+                sv[j + 1] = sv[j]
+                j -= 1
+            sc[j + 1] = c
+            sv[j + 1] = vals[e]
+            k += 1
+        for q in range(k):
+            indices[pos] = sc[q] - 1
+            data[pos] = sv[q]
+            pos += 1
+        indptr[i] = pos
+    return indptr, indices[:pos].copy(), data[:pos].copy()
+
+
+@njit(cache=True)
+def _jump_rhs(A, B, g, jump, n):
+    R = np.zeros((n, 3))
+    for l in range(A.shape[0]):
+        for d in range(3):
+            w = g[l] * jump[l, d]
+            R[A[l], d] += w
+            R[B[l], d] -= w
+    return R
 
 
 @njit(cache=True)

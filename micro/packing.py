@@ -95,7 +95,9 @@ def _min_center_distance(centers: np.ndarray, box: np.ndarray, r: float) -> floa
 def make_skeleton(name: str, d_c: float, box: int | float, seed: int = 0, **params) -> Packing:
     """Coarse skeleton ``name`` of monodisperse spheres of diameter ``d_c`` [m].
 
-    ``box``: unit cells per side for the lattices, box edge in units of ``d_c`` for RND.
+    ``box``: unit cells per side for the lattices, box edge in units of ``d_c`` for RND (RND uses
+    ``round(0.64 box^3 / (pi/6))`` spheres and rescales the jammed packing to diameter ``d_c``
+    exactly, so its final edge is within ~1 % of ``box d_c``; see ``Packing.box``).
     Parameters (keywords):
       FCC_star / SC_star: ``enlargement`` = relative increase of the lattice constant (default 0.02);
         ``displacement`` = amplitude of the random displacement of each sphere as a fraction of the

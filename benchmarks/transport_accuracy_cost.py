@@ -29,7 +29,8 @@ from macro.transport_setup import column_transport  # noqa: E402
 
 L, V, D, KF, KT, T_END, SAMPLE = 1.0, 1.0, 0.01, 1.0, 2.0, 3.0, 0.05
 VARIANTS = [("dg0_upwind", "backward_euler"), ("dg0_upwind", "tr_bdf2"), ("p1_galerkin", "backward_euler"),
-            ("p1_galerkin", "crank_nicolson"), ("p1_galerkin", "tr_bdf2"), ("p1_fct", "backward_euler")]
+            ("p1_galerkin", "crank_nicolson"), ("p1_galerkin", "tr_bdf2"), ("p1_fct", "backward_euler"),
+            ("p1_fct", "tr_bdf2")]
 TARGET = 1e-3
 
 
@@ -110,7 +111,7 @@ def main() -> None:
     write_atomic(args.out / "transport_accuracy_cost.csv", to_csv(rows))
 
     fig, ax = plt.subplots(figsize=(7, 5))
-    for (scheme, ts), marker in zip(VARIANTS, "os^vDP"):
+    for (scheme, ts), marker in zip(VARIANTS, "os^vDPX"):
         mine = [r for r in rows if r["scheme"] == scheme and r["time_scheme"] == ts]
         ax.loglog([r["total_s"] for r in mine], [r["max_error"] for r in mine], marker, label=f"{scheme} + {ts}")
     ax.axhline(TARGET, color="k", lw=0.8, ls="--")
@@ -156,7 +157,8 @@ about 60 s for a 1e-3 maximum error and reaches 9e-3 in 10 s; target: 1e-3 in un
 
 Reading: dg0_upwind is first order in h (numerical diffusion v h/2 against D) and cannot reach 1e-3 on
 these meshes; it is the robust choice (positive and bounded for any dt and cell Peclet). p1_fct is just as
-robust (positive, bounded) with P1 resolution, but backward Euler keeps it first order in dt. p1_galerkin
+robust (positive, bounded) with P1 resolution, but backward Euler keeps it first order in dt; with the
+TR-BDF2 target it is much more accurate, limited by clipping at the flat parts of the breakthrough. p1_galerkin
 with TR-BDF2 is second order in h and dt and reaches the target on the coarsest meshes with Courant
 numbers near 1; Crank-Nicolson is second order too but damps the stiff modes excited by the step inflow
 poorly. Backward Euler needs Courant ~0.25 on 800 cells for 1e-3, close to the FiPy anchor's cost class.

@@ -18,14 +18,19 @@ Spatial schemes
 * "p1_galerkin": continuous P1 Galerkin in conservative weak form (globally conservative). Second order in
   h for cell Peclet numbers below about 2; oscillates above (use dg0_upwind or p1_fct there).
 * "p1_fct": P1 flux-corrected transport (serial only): backward Euler step of the low-order operator made
-  by discrete upwinding (Kuzmin) with the lumped mass, an M-matrix for any dt, then the Galerkin
-  antidiffusive fluxes limited with Zalesak's limiter. Positive, bounded and conservative like dg0_upwind
-  with P1 resolution; first order in dt (backward Euler).
+  by discrete upwinding (Kuzmin) with the lumped mass, an M-matrix for any dt, then antidiffusive fluxes
+  limited with Zalesak's limiter (no new extrema of the low-order solution). Positive, bounded and
+  conservative like dg0_upwind, with P1 resolution. With time scheme "backward_euler" (default) the
+  fluxes are the linearised Galerkin ones (first order in dt; Ct re-split locally, so local exchange
+  equilibrium is kept at any stiffness). With "tr_bdf2" the target is the TR-BDF2 Galerkin step: the exact
+  difference to the low-order step is split into fluxes and dof-local terms (boundary-flux and exchange
+  differences), all limited; near second order on smooth fronts (rates 2.1-1.6 seen, limiter clipping at
+  flat tops), positive and bounded, but with stiff exchange the limited part can leave Ct/Cf off the
+  local equilibrium (1e-3 seen at tau/dt = 1e-6).
 Ct lives on the same dofs (cells or vertices) with the exchange lumped, so Ct is eliminated locally in
 every implicit stage (macro.exchange) and the mass Sum m_i (Cf_i + Ct_i) is conserved to round-off.
 
-Time schemes: "backward_euler" (default for dg0_upwind and the only one for p1_fct; positivity for any dt),
-"crank_nicolson",
+Time schemes: "backward_euler" (default for dg0_upwind and p1_fct; positivity for any dt), "crank_nicolson",
 "tr_bdf2" (default for p1_galerkin; L-stable, second order, one matrix for both stages).
 The system matrices are assembled once per `set_coefficients` and factorised once per (coefficients, dt).
 """
@@ -118,8 +123,9 @@ class FinesTransport:
         if time_scheme not in TIME_SCHEMES:
             raise TransportSettingsError(
                 f"transport time scheme '{time_scheme}' unknown; allowed: {', '.join(TIME_SCHEMES)}")
-        if scheme == "p1_fct" and time_scheme != "backward_euler":
-            raise TransportSettingsError("transport scheme 'p1_fct' works with time scheme 'backward_euler' only")
+        if scheme == "p1_fct" and time_scheme not in ("backward_euler", "tr_bdf2"):
+            raise TransportSettingsError(
+                "transport scheme 'p1_fct' works with time scheme 'backward_euler' or 'tr_bdf2' only")
         if scheme == "p1_fct" and domain.mesh.comm.size > 1:
             raise TransportSettingsError("transport scheme 'p1_fct' runs on one MPI rank only (use dg0_upwind)")
         self.domain = domain
@@ -148,8 +154,8 @@ class FinesTransport:
         self._inlets: dict[str, InletValue] = {}
         self._sources = (None, None)
         self._forms_ready = False
-        self._S = None
-        self._S_key = None
+        self._S: dict = {}
+        self._S_key: dict = {}
         self._ksp = PETSc.KSP().create(mesh.comm)
         self._ksp.setOptionsPrefix(prefix)
         opts = PETSc.Options()
@@ -157,6 +163,11 @@ class FinesTransport:
         for key, value in (petsc_options or default).items():
             opts[f"{prefix}{key}"] = value
         self._ksp.setFromOptions()
+        self._ksp_high = None
+        if scheme == "p1_fct" and time_scheme == "tr_bdf2":  # the Galerkin target step has its own factorisation
+            self._ksp_high = PETSc.KSP().create(mesh.comm)
+            self._ksp_high.setOptionsPrefix(prefix)
+            self._ksp_high.setFromOptions()
         self._build_geometry()
 
     # ------------------------------------------------------------------ setup
@@ -343,7 +354,7 @@ class FinesTransport:
             m = self._m.array
             self._kf_dof = self._assemble_vec(self._kf_form).array / m
             self._kt_dof = self._assemble_vec(self._kt_form).array / m
-        self._S_key = None
+        self._S_key = {}
 
     def set_inlet(self, values: dict[str, InletValue]) -> None:
         """Incoming free concentration per inlet boundary: a number, a function of time t -> value, or a
@@ -423,25 +434,27 @@ class FinesTransport:
         return self._out_vecs[name].dot(self.Cf.x.petsc_vec) / weight if weight > 0 else 0.0
 
     # ------------------------------------------------------------------ time stepping
-    def _system(self, a: float):
-        key = a
-        if self._S_key != key:
-            if self._S is None:
-                self._S = self._Asys.duplicate(copy=True)
+    def _system(self, a: float, level: str = "main"):
+        """M + a A + a diag(m k_f/(1 + a k_t)) of `level`, factorised in its KSP when (coefficients, a) changed."""
+        A, M, ksp = (self._Asys, self._Msys, self._ksp) if level == "main" else (self._A, self._M, self._ksp_high)
+        if self._S_key.get(level) != a:
+            S = self._S.get(level)
+            if S is None:
+                S = self._S[level] = A.duplicate(copy=True)
             else:
-                self._Asys.copy(self._S, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-            self._S.scale(a)
-            self._S.axpy(1.0, self._Msys, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+                A.copy(S, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            S.scale(a)
+            S.axpy(1.0, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
             if self.trapping:
                 sink, _ = exchange.implicit_stage_coefficients(a, self._kf_dof, self._kt_dof)
-                diag = self._S.createVecLeft()
+                diag = S.createVecLeft()
                 diag.array[:] = a * self._m.array * sink
-                self._S.setDiagonal(diag, addv=PETSc.InsertMode.ADD_VALUES)
-            self._S.assemble()
-            self._ksp.setOperators(self._S)
-            self._S_key = key
+                S.setDiagonal(diag, addv=PETSc.InsertMode.ADD_VALUES)
+            S.assemble()
+            ksp.setOperators(S)
+            self._S_key[level] = a
             self.counts["factorisations"] += 1
-        return self._S
+        return self._S[level]
 
     # ------------------------------------------------------------------ flux-corrected transport (p1_fct)
     def _build_low_order(self) -> None:
@@ -475,6 +488,8 @@ class FinesTransport:
         if np.any(np.bincount(self._fct_rows, minlength=n) == 0):
             raise TransportSettingsError("transport scheme 'p1_fct' needs every dof coupled to a neighbour")
         self._fct_m = np.asarray(M[self._fct_rows, self._fct_cols]).ravel()
+        self._fct_a = np.asarray(A[self._fct_rows, self._fct_cols]).ravel()  # a_ij
+        self._fct_at = np.asarray(A[self._fct_cols, self._fct_rows]).ravel()  # a_ji
         self._fct_d = np.asarray(d[self._fct_rows, self._fct_cols]).ravel()
 
     def _fct_correct(self, c0: np.ndarray, dt: float, a: float) -> None:
@@ -497,6 +512,54 @@ class FinesTransport:
             cf = cl + delta
         self.Cf.x.petsc_vec.array[:] = cf
         self.Cf.x.scatter_forward()
+
+    def _fct_target_step(self, dt: float) -> dict:
+        """p1_fct with a TR-BDF2 Galerkin target: the exact difference M_L (u_H - u_L) between the target and
+        the backward Euler low-order step is split into antisymmetric fluxes between dofs plus dof-local terms
+        (outflow and inflow differences, exchange difference); local terms are limited first, then the fluxes
+        (Zalesak) so Cf stays within the local bounds of u_L and Ct >= 0. Unlimited, the result is u_H."""
+        from macro.fct import limited_fluxes
+
+        if any(src is not None for src in self._sources):
+            raise TransportSettingsError("p1_fct with tr_bdf2 does not take volumetric sources")
+        cp = self.checkpoint()
+        c0 = cp["Cf"].copy()
+        high = self._advance(dt, _TABLEAUX["tr_bdf2"], "high")
+        n = self._m.getLocalSize()
+        u_high = self.Cf.x.petsc_vec.array.copy()
+        self.restore(cp)
+        low = self._advance(dt, _TABLEAUX["backward_euler"], "main")
+        u_low = self.Cf.x.petsc_vec.array.copy()
+        m = self._m.array
+        w = u_low - high["cbar"][:n]
+        local = dt * self._outflow_vec.array * w + dt * (high["inlet_bar"] - low["inlet_bar"])
+        exch = None
+        if self.trapping:
+            ct_low = self.Ct.x.petsc_vec.array.copy()
+            kf, kt = self._kf_dof, self._kt_dof
+            exch = dt * m * ((kf * u_low - kt * ct_low) - (kf * high["cbar"][:n] - kt * high["ctbar"]))
+            local = local + exch
+        corrected = np.empty(n)
+        gamma = np.empty(n)
+        zeros = np.zeros(n)
+        limited_fluxes(u_low, c0[:n], u_high - c0[:n], w, dt, m, local, exch if exch is not None else zeros,
+                       ct_low if self.trapping else zeros, cp["Ct"][:n] if self.trapping else zeros,
+                       self._fct_rows, self._fct_cols, self._fct_starts, self._fct_m, self._fct_d, self._fct_a,
+                       self._fct_at, corrected, gamma)
+        self.Cf.x.petsc_vec.array[:] = corrected
+        self.Cf.x.scatter_forward()
+        if self.trapping:
+            # gamma keeps this >= 0 up to round-off (~eps ct_low when the bound is active): clip that round-off
+            self.Ct.x.petsc_vec.array[:] = np.maximum(ct_low - gamma * exch / m, 0.0)
+            self.Ct.x.scatter_forward()
+        # budgets: low-order ones plus the accepted parts of the outflow / inflow differences
+        out_corr = dt * self._outflow_vec.array * w * gamma
+        low["outflow"] -= float(out_corr.sum()) / dt
+        low["inflow"] += float((gamma * (high["inlet_bar"] - low["inlet_bar"])).sum())
+        for name, vec in self._out_vecs.items():
+            low["outs"][name] -= float((vec.array * w * gamma).sum())
+        low["iterations"] += high["iterations"]
+        return low
 
     def _inlet_vector(self, t: float) -> np.ndarray:
         b = np.zeros_like(self._m.array)
@@ -521,9 +584,9 @@ class FinesTransport:
             g = self._g.x.petsc_vec.array.copy()
         return f, g
 
-    def _rates(self, c: PETSc.Vec, ct: np.ndarray | None, t: float, work: PETSc.Vec):
+    def _rates(self, A, c: PETSc.Vec, ct: np.ndarray | None, t: float, work: PETSc.Vec):
         """Cf rate F = -A c + b_in + f + m(-k_f c + k_t ct) (M-weighted), Ct rate f_t, and the budget rates."""
-        self._Asys.mult(c, work)
+        A.mult(c, work)
         b = self._inlet_vector(t)
         f, g = self._source_vectors(t)
         rate_c = -work.array + b
@@ -541,33 +604,30 @@ class FinesTransport:
                 source += float(m @ g)
         outflow = self._outflow_vec.dot(c)  # PETSc dot: already summed over ranks
         outs = {name: vec.dot(c) for name, vec in self._out_vecs.items()}
-        return rate_c, rate_t, float(b.sum()), outflow, source, outs  # inflow and source: this rank only
+        return rate_c, rate_t, float(b.sum()), outflow, source, outs, b  # inflow and source: this rank only
 
-    def step(self, dt: float) -> StepInfo:
-        """Advance Cf (and Ct) by dt with the chosen time scheme; updates cumulative budgets."""
-        if not self._forms_ready:
-            raise TransportSettingsError("set_coefficients must be called before step")
-        if not dt > 0:
-            raise ValueError("time step must be positive")
-        tab = self._tableau
+    def _advance(self, dt: float, tab: _Tableau, level: str) -> dict:
+        """One DIRK step of the semi-discrete system of `level` ("main": the scheme's operator; "high": the
+        Galerkin operator, the target of p1_fct + tr_bdf2). Leaves the new state in Cf/Ct and returns the
+        budget rates combined with the stage weights (inflow and source: this rank only) and stage averages."""
         a = dt * tab.diagonal
-        self._system(a)  # (re)factorised only when the coefficients or a changed
-        comm = self._mesh.comm
+        self._system(a, level)
+        A, M, ksp = (self._Asys, self._Msys, self._ksp) if level == "main" else (self._A, self._M, self._ksp_high)
         c_vec = self.Cf.x.petsc_vec
         if self._work is None:
             self._work = [self._m.duplicate() for _ in range(3)]
         work, rhs, sol = self._work
-        self._Msys.mult(c_vec, work)
-        c0 = c_vec.array.copy() if self.scheme == "p1_fct" else None
+        M.mult(c_vec, work)
         Mc0 = work.array.copy()
         ct0 = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
         stage_rates: list[tuple] = []
+        states: list[tuple] = []
         iterations = 0
         t0 = self.t
-        n_stages = len(tab.c)
         if tab.explicit_first:
-            stage_rates.append(self._rates(c_vec, ct0, t0, work))
-        for i in range(1 if tab.explicit_first else 0, n_stages):
+            stage_rates.append(self._rates(A, c_vec, ct0, t0, work))
+            states.append((c_vec.array.copy(), ct0))
+        for i in range(1 if tab.explicit_first else 0, len(tab.c)):
             ts = t0 + tab.c[i] * dt
             row = tab.a[i]
             rhs_c = Mc0.copy()
@@ -587,29 +647,52 @@ class FinesTransport:
                 _, carry = exchange.implicit_stage_coefficients(a, self._kf_dof, self._kt_dof)
                 rhs_c += a * self._m.array * carry * rt
             rhs.array[:] = rhs_c
-            self._ksp.solve(rhs, sol)
-            reason = self._ksp.getConvergedReason()
+            ksp.solve(rhs, sol)
+            reason = ksp.getConvergedReason()
             if reason < 0:
                 raise RuntimeError(f"transport linear solve failed (PETSc reason {reason})")
-            iterations += self._ksp.getIterationNumber()
+            iterations += ksp.getIterationNumber()
             self.counts["linear_solves"] += 1
             sol.copy(c_vec)
             self.Cf.x.scatter_forward()
             if self.trapping:
-                self.Ct.x.petsc_vec.array[:] = exchange.trapped_from_stage(a, rt, c_vec.array, self._kf_dof, self._kt_dof)
+                self.Ct.x.petsc_vec.array[:] = exchange.trapped_from_stage(a, rt, c_vec.array, self._kf_dof,
+                                                                           self._kt_dof)
                 self.Ct.x.scatter_forward()
             ct_now = self.Ct.x.petsc_vec.array.copy() if self.trapping else None
-            stage_rates.append(self._rates(c_vec, ct_now, ts, work))
-            if self.scheme == "p1_fct":  # budgets above are those of the low-order step; the correction sums to 0
-                self._fct_correct(c0, dt, a)
+            stage_rates.append(self._rates(A, c_vec, ct_now, ts, work))
+            states.append((c_vec.array.copy(), ct_now))
         weights = tab.a[-1]
+        out = {"iterations": iterations,
+               "inflow": sum(wj * r[2] for wj, r in zip(weights, stage_rates)),
+               "outflow": sum(wj * r[3] for wj, r in zip(weights, stage_rates)),
+               "source": sum(wj * r[4] for wj, r in zip(weights, stage_rates)),
+               "outs": {name: sum(wj * r[5][name] for wj, r in zip(weights, stage_rates)) for name in self._out_vecs},
+               "cbar": sum(wj * st[0] for wj, st in zip(weights, states)),
+               "inlet_bar": sum(wj * r[6] for wj, r in zip(weights, stage_rates))}
+        if self.trapping:
+            out["ctbar"] = sum(wj * st[1] for wj, st in zip(weights, states))
+        return out
+
+    def step(self, dt: float) -> StepInfo:
+        """Advance Cf (and Ct) by dt with the chosen time scheme; updates cumulative budgets."""
+        if not self._forms_ready:
+            raise TransportSettingsError("set_coefficients must be called before step")
+        if not dt > 0:
+            raise ValueError("time step must be positive")
+        comm = self._mesh.comm
+        t0 = self.t
+        if self.scheme == "p1_fct" and self.time_scheme == "tr_bdf2":
+            res = self._fct_target_step(dt)
+        else:
+            c0 = self.Cf.x.petsc_vec.array.copy() if self.scheme == "p1_fct" else None
+            res = self._advance(dt, self._tableau, "main")
+            if self.scheme == "p1_fct":  # budgets are those of the low-order step; the correction sums to 0
+                self._fct_correct(c0, dt, dt)
         factor = self.domain.total_factor * dt
-        inflow = factor * sum(wj * r[2] for wj, r in zip(weights, stage_rates))
-        outflow = factor * sum(wj * r[3] for wj, r in zip(weights, stage_rates))
-        source = factor * sum(wj * r[4] for wj, r in zip(weights, stage_rates))
-        outs = {name: factor * sum(wj * r[5][name] for wj, r in zip(weights, stage_rates))
-                for name in self._out_vecs}
-        inflow, source = (comm.allreduce(x, op=MPI.SUM) for x in (inflow, source))
+        inflow, source = (comm.allreduce(factor * res[k], op=MPI.SUM) for k in ("inflow", "source"))
+        outflow = factor * res["outflow"]
+        outs = {name: factor * v for name, v in res["outs"].items()}
         self.t = t0 + dt
         self.cumulative_inflow += inflow
         self.cumulative_outflow += outflow
@@ -618,7 +701,7 @@ class FinesTransport:
         cf = self.Cf.x.array
         ct = self.Ct.x.array if self.trapping else None
         return StepInfo(
-            t=self.t, dt=dt, iterations=iterations,
+            t=self.t, dt=dt, iterations=res["iterations"],
             cf_min=comm.allreduce(float(cf.min()), op=MPI.MIN), cf_max=comm.allreduce(float(cf.max()), op=MPI.MAX),
             ct_min=None if ct is None else comm.allreduce(float(ct.min()), op=MPI.MIN),
             ct_max=None if ct is None else comm.allreduce(float(ct.max()), op=MPI.MAX),

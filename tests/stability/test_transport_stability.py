@@ -22,11 +22,11 @@ def assert_balance(tr, m0, scale=1.0):
 
 @pytest.mark.parametrize("cell_peclet", [1e2, 1e3, 1e4])
 @pytest.mark.parametrize("courant", [0.5, 5.0])
-@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_fct"])
-def test_robust_schemes_positive_and_bounded_at_high_cell_peclet(scheme, cell_peclet, courant):
+@pytest.mark.parametrize("scheme, time_scheme", [("dg0_upwind", None), ("p1_fct", None), ("p1_fct", "tr_bdf2")])
+def test_robust_schemes_positive_and_bounded_at_high_cell_peclet(scheme, time_scheme, cell_peclet, courant):
     n, length, v, kf, kt = 100, 1.0, 1.0, 0.5, 2.0
     h = length / n
-    _, tr = column_transport(n, length, v, v * h / cell_peclet, scheme, k_f=kf, k_t=kt)
+    _, tr = column_transport(n, length, v, v * h / cell_peclet, scheme, time_scheme=time_scheme, k_f=kf, k_t=kt)
     # sharp initial front: upper half full of free fines at equilibrium with trapped ones
     upper = lambda x: (x[0] > 0.5 * length).astype(float)  # noqa: E731
     tr.set_state(cf=upper, ct=lambda x: kf / kt * upper(x))
@@ -41,11 +41,12 @@ def test_robust_schemes_positive_and_bounded_at_high_cell_peclet(scheme, cell_pe
     assert_balance(tr, m0)
 
 
-@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_fct"])
-def test_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion(scheme):
+@pytest.mark.parametrize("scheme, time_scheme", [("dg0_upwind", None), ("p1_fct", None), ("p1_fct", "tr_bdf2")])
+def test_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion(scheme, time_scheme):
     # r-z strip on triangles, RT1 flux: the discrete flux is divergence free, so no new extrema appear
     domain = strip_rz(8, 32, 0.25, 1.0, axisymmetric=True, quadrilateral=False)
-    tr = FinesTransport(domain, scheme, trapping=True, dispersion=True, transverse_dispersion=True)
+    tr = FinesTransport(domain, scheme, trapping=True, dispersion=True, transverse_dispersion=True,
+                        time_scheme=time_scheme)
     tr.set_coefficients(uniform_flux(domain, 0.4), 0.4, 1.0, delta_L=3e-6, delta_T=1e-6, l_f=2.0, l_t=0.5)
     tr.set_inlet({"inlet": 1.0})
     tr.set_state(cf=lambda x: ((x[1] > 0.4) & (x[1] < 0.6) & (x[0] < 0.1)).astype(float))  # sharp block
@@ -59,6 +60,8 @@ def test_axisymmetric_rt1_flux_high_peclet_with_tensor_dispersion(scheme):
 
 @pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin", "p1_fct"])
 def test_stiff_exchange_tau_over_dt_1e_minus_6(scheme):
+    # (p1_fct with the tr_bdf2 target is not in this list: it stays positive and conservative, but where the
+    # limiter cuts the flux correction the local equilibrium Ct = (k_f/k_t) Cf is off by the cut part)
     # tau_f = tau_t = 1e-8 s, dt = 1e-2 s: local equilibrium Ct = (k_f/k_t) Cf must hold after each step
     n, v, kf, kt, dt = 100, 1.0, 1e8, 1e8, 1e-2
     _, tr = column_transport(n, 1.0, v, 0.01, scheme, k_f=kf, k_t=kt)
@@ -90,12 +93,13 @@ def test_irreversible_stiff_trapping_stays_positive():
     assert_balance(tr, 0.0, scale=1e6 * 0.05)
 
 
-@pytest.mark.parametrize("scheme", ["dg0_upwind", "p1_galerkin", "p1_fct"])
-def test_ten_thousand_steps_no_error_growth(scheme):
+@pytest.mark.parametrize("scheme, time_scheme", [("dg0_upwind", None), ("p1_galerkin", None), ("p1_fct", None),
+                                                 ("p1_fct", "tr_bdf2")])
+def test_ten_thousand_steps_no_error_growth(scheme, time_scheme):
     # inflow of concentration 1 for 1e4 steps (100 column volumes): the exact long-time state is uniform
     # Cf = 1, Ct = k_f/k_t, which both schemes reproduce exactly; the error must decay and stay at round-off
     kf, kt = 1.0, 2.0
-    _, tr = column_transport(50, 1.0, 1.0, 0.01, scheme, k_f=kf, k_t=kt)
+    _, tr = column_transport(50, 1.0, 1.0, 0.01, scheme, time_scheme=time_scheme, k_f=kf, k_t=kt)
     errors = np.empty(10_000)
     for i in range(errors.size):
         info = tr.step(0.01)

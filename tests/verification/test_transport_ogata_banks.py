@@ -21,7 +21,8 @@ def max_error(n_cells: int, scheme: str, dt: float, time_scheme: str | None = No
     n_steps = round(T / dt)
     for _ in range(n_steps):
         info = tr.step(T / n_steps)
-        assert info.cf_min >= -1e-12 or scheme != "dg0_upwind"
+        if scheme != "p1_galerkin":  # the robust schemes: no negative value, no overshoot
+            assert info.cf_min >= 0.0 and info.cf_max <= 1.0 + 1e-13
     assert abs(tr.balance_error(0.0)) <= BALANCE_TOL * tr.cumulative_inflow
     exact = analytic.flux_inlet_semi_infinite(depth_of_dofs(tr, L), T, V, D)
     return float(np.max(np.abs(tr.Cf.x.array - exact)))
@@ -40,11 +41,11 @@ def test_dg0_upwind_first_order_in_h():
     assert np.all(np.diff(r) > 0) and 0.88 < r[-1] < 1.1, r
 
 
-def test_p1_fct_first_order_bounded():
+def test_p1_fct_backward_euler_first_order_bounded():
     # backward Euler limits the FCT scheme to first order in dt; at dt = h/4 the rate is ~0.97 (observed)
     errors = []
     for n in (50, 100, 200, 400):
-        _, tr = column_transport(n, L, V, D, "p1_fct")
+        _, tr = column_transport(n, L, V, D, "p1_fct", time_scheme="backward_euler")
         for _ in range(round(T * 4 * n)):
             info = tr.step(0.25 / n)
             assert info.cf_min >= 0.0 and info.cf_max <= 1.0 + 1e-13
@@ -53,6 +54,17 @@ def test_p1_fct_first_order_bounded():
         errors.append(np.max(np.abs(tr.Cf.x.array - exact)))
     r = rates(errors)
     assert np.all(np.abs(r - 1.0) < 0.1), r
+
+
+def test_p1_fct_tr_bdf2_high_resolution_bounded():
+    # FCT towards the TR-BDF2 Galerkin target: bounded and positive, and close to the target's accuracy.
+    # The limiter clips the target at the flat top and toe of the front (the local bounds of the low-order
+    # solution are tight there), so the rate falls from ~2 to ~1.6 on these meshes (2.08, 1.90, 1.61 seen).
+    errors = [max_error(n, "p1_fct", 0.5 / n, "tr_bdf2") for n in (50, 100, 200, 400)]
+    r = rates(errors)
+    assert np.all(r > 1.4), r
+    # the point of the target: far more accurate than the backward Euler FCT at the same h and dt
+    assert errors[-1] < 0.1 * max_error(400, "p1_fct", 0.5 / 400, "backward_euler"), errors
 
 
 @pytest.mark.parametrize("time_scheme", ["tr_bdf2", "crank_nicolson"])

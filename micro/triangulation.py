@@ -197,12 +197,14 @@ def periodic_power_triangulation(centers: np.ndarray, radii: np.ndarray, box, *,
         lift = np.sum(pos**2, axis=1) - w_pert[ids] / ell**2
         pts4 = np.column_stack([pos, lift])
         t1 = time.perf_counter()
+        c1 = time.process_time()
         try:
             hull = ConvexHull(pts4, qhull_options=qhull_options)
         except Exception:  # QhullError on precision trouble: retry with merging
             qhull_options = "Qbb Qt"
             hull = ConvexHull(pts4, qhull_options=qhull_options)
         t2 = time.perf_counter()
+        c2 = time.process_time()
         lower = hull.equations[:, 3] < -1e-10
         simp = hull.simplices[lower]
         try:
@@ -213,7 +215,7 @@ def periodic_power_triangulation(centers: np.ndarray, radii: np.ndarray, box, *,
             return periodic_power_triangulation(centers, radii, box, halo=halo, max_tries=max_tries,
                                                 qhull_options="Qbb Qt")
         t3 = time.perf_counter()
-        timings = {"images": t1 - t0, "qhull": t2 - t1, "select": t3 - t2}
+        timings = {"images": t1 - t0, "qhull": t2 - t1, "select": t3 - t2, "qhull_cpu": c2 - c1}
         # every representative is certified; a class whose certification ball leaves the halo
         # can instead be missing altogether, which shows as a volume deficit
         if res is not None and abs(math.fsum(res[3]) / np.prod(box) - 1.0) < 1e-9:

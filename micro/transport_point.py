@@ -22,8 +22,10 @@ Coupling interval: the flow is solved every 10 DEM steps (exact volume rates at 
 forces held in between; the drag relaxation time is ~1e4 steps, and the ensemble drift differs
 from the every-step coupling by ~1e-3 (tests/verification/test_micro_coupled.py).
 Retriangulation policy used here: when more than 0.1 % of the cells touching fines are inverted
-(signed volume rates keep the mass balance exact meanwhile) or more than 5 % of their faces lost
-local regularity (checked at every flow solve); counts are reported.
+(signed volume rates keep the mass balance exact meanwhile) or more than 20 % of their faces lost
+local regularity (checked at every flow solve); counts are reported.  Measured on RND (4 d_c,
+C = 0.02, 6400 steps): strict-ish (5 %) 55 rebuilds, this policy 15, mean fine velocity equal
+within 1.5 % (the scatter of the run); the strict policy rebuilds every few steps at 1e3 fines.
 """
 from __future__ import annotations
 
@@ -39,7 +41,7 @@ from micro.triangulation import periodic_power_triangulation
 
 SAMPLES_PER_TRANSIT = 10
 MIN_SAMPLES = 50
-NONREGULAR_TOLERANCE = 0.05
+NONREGULAR_TOLERANCE = 0.2
 INVERSION_TOLERANCE = 1e-3
 FLOW_EVERY = 10
 CHECK_EVERY = 1

@@ -110,7 +110,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     write_atomic(args.out / "transport_accuracy_cost.csv", to_csv(rows))
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = plt.subplots(figsize=(9.5, 5))
     for (scheme, ts), marker in zip(VARIANTS, "os^vDPX"):
         mine = [r for r in rows if r["scheme"] == scheme and r["time_scheme"] == ts]
         ax.loglog([r["total_s"] for r in mine], [r["max_error"] for r in mine], marker, label=f"{scheme} + {ts}")
@@ -121,7 +121,7 @@ def main() -> None:
     ax.set_xlabel("wall time, one core [s]")
     ax.set_ylabel("max error of outlet breakthrough")
     ax.set_title("Free/trapped column: accuracy vs cost")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fd, tmp = tempfile.mkstemp(dir=args.out, suffix=".png")

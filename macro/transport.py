@@ -172,7 +172,7 @@ class FinesTransport:
 
     # ------------------------------------------------------------------ setup
     def _build_geometry(self) -> None:
-        """Mass matrix, lumped masses and (DG0) cell centres: independent of the coefficients."""
+        """Mass matrix, lumped masses and cell sizes: independent of the coefficients."""
         mesh, V = self._mesh, self.V
         c, w = ufl.TrialFunction(V), ufl.TestFunction(V)
         self._r = self.domain.radius_weight()

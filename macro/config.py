@@ -14,7 +14,7 @@ EFFECTS = ("flow", "permeability_feedback", "advection", "dispersion", "trapping
 LAW_NAMES = ("kappa", "lambda", "delta", "delta_T", "l_f", "l_t")
 LAW_FORMS = ("constant", "tabulated", "kozeny_carman")
 FLOW_DISCRETISATIONS = ("p1", "mixed")
-TRANSPORT_SCHEMES = ("dg0_upwind", "p1_galerkin")  # macro.transport.SCHEMES
+TRANSPORT_SCHEMES = ("dg0_upwind", "p1_galerkin", "p1_fct")  # macro.transport.SCHEMES
 TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")  # macro.transport.TIME_SCHEMES
 OUTSIDE_TABLE = ("clamp", "error", "fit")
 TABLE_SAMPLES = ("nominal", "lower", "upper")
@@ -24,7 +24,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     # chosen from benchmarks/flow_accuracy_cost.py and benchmarks/transport_accuracy_cost.py (see docs/)
     "fast": {"flow": "p1", "transport": "dg0_upwind", "coupling_tol": 1e-3, "coupling_max_iter": 5, "cfl": 2.0},
     "balanced": {"flow": "mixed", "transport": "dg0_upwind", "coupling_tol": 1e-4, "coupling_max_iter": 8, "cfl": 1.0},
-    "accurate": {"flow": "mixed", "transport": "p1_galerkin", "coupling_tol": 1e-6, "coupling_max_iter": 15, "cfl": 0.5},
+    "accurate": {"flow": "mixed", "transport": "p1_fct", "time_scheme": "tr_bdf2", "coupling_tol": 1e-6,
+                 "coupling_max_iter": 15, "cfl": 0.5},
 }
 
 DIRECT_SOLVER = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
@@ -100,7 +101,7 @@ class Numerics:
     coupling_max_iter: int = 8
     porosity_min: float = 0.02
     flow_petsc: dict[str, Any] = field(default_factory=lambda: dict(DIRECT_SOLVER))
-    transport_petsc: dict[str, Any] = field(default_factory=lambda: dict(DIRECT_SOLVER))
+    transport_petsc: dict[str, Any] | None = None  # None: the transport solver's default (LU serial, MUMPS MPI)
 
 
 @dataclass(frozen=True)
@@ -338,10 +339,20 @@ def _time(sec: Section, effects) -> Time:
     return t
 
 
-def _petsc(sec: Section, name: str, default: dict[str, Any]) -> dict[str, Any]:
+def _time_scheme(sec: Section, preset: dict[str, Any]) -> str | None:
+    scheme = sec.string("transport", preset["transport"], choices=TRANSPORT_SCHEMES)
+    if not sec.has("time_scheme"):
+        return preset.get("time_scheme") if scheme == preset["transport"] else None
+    value = sec.string("time_scheme", choices=TIME_SCHEMES)
+    if scheme == "p1_fct" and value == "crank_nicolson":
+        raise sec.error("time_scheme", "p1_fct takes backward_euler or tr_bdf2")
+    return value
+
+
+def _petsc(sec: Section, name: str, default: dict[str, Any] | None) -> dict[str, Any] | None:
     raw = sec.raw(name)
     if raw is None:
-        return dict(default)
+        return None if default is None else dict(default)
     if not isinstance(raw, dict):
         raise sec.error(name, "must be a mapping of PETSc options, e.g. {ksp_type: cg, pc_type: gamg}")
     for k, v in raw.items():
@@ -359,13 +370,13 @@ def _numerics(sec: Section) -> Numerics:
     p = PRESETS[preset]
     return Numerics(preset=preset, flow=sec.string("flow", p["flow"], choices=FLOW_DISCRETISATIONS),
                     transport=sec.string("transport", p["transport"], choices=TRANSPORT_SCHEMES),
-                    time_scheme=sec.string("time_scheme", choices=TIME_SCHEMES) if sec.has("time_scheme") else None,
+                    time_scheme=_time_scheme(sec, p),
                     cfl=sec.number("cfl", p["cfl"], low=0.0, low_open=True),
                     coupling_tol=sec.number("coupling_tol", p["coupling_tol"], low=0.0, low_open=True),
                     coupling_max_iter=sec.integer("coupling_max_iter", p["coupling_max_iter"], low=1),
                     porosity_min=sec.number("porosity_min", 0.02, low=0.0, high=1.0, low_open=True, high_open=True),
                     flow_petsc=_petsc(sec, "flow_petsc", DIRECT_SOLVER),
-                    transport_petsc=_petsc(sec, "transport_petsc", DIRECT_SOLVER))
+                    transport_petsc=_petsc(sec, "transport_petsc", None))
 
 
 def _output(sec: Section, base: Path, name: str, geometry) -> Output:

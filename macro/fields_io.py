@@ -26,8 +26,9 @@ class FieldWriter:
             self.out[name] = fem.Function(space, name=name)
         if fmt == "vtx":
             self.path = folder / "fields.bp"
-            if self.path.exists():
-                shutil.rmtree(self.path)
+            if mesh.comm.rank == 0 and self.path.exists():
+                shutil.rmtree(self.path)  # a previous run's series: VTX appends otherwise
+            mesh.comm.barrier()
             self._writer = dolfinx.io.VTXWriter(mesh.comm, str(self.path), list(self.out.values()), engine="BP4")
         else:
             self.path = folder / "fields.xdmf"

@@ -18,7 +18,9 @@ def load_domain(geometry, comm=MPI.COMM_WORLD) -> Domain:
         gmsh.option.setNumber("General.Terminal", 0)
         if comm.rank == 0:
             gmsh.open(path)
-        data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
+        # shared-facet ghosts: the DG transport integrates over interior facets on partition boundaries
+        partitioner = dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_facet, 2)
+        data = dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, 0, gdim=gdim, partitioner=partitioner)
     finally:
         gmsh.finalize()
     groups = data.physical_groups

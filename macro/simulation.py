@@ -70,6 +70,11 @@ class Simulation:
     def build(cls, case: Case, quiet: bool = False) -> "Simulation":
         """Mesh, materials and fields. Input problems found here are ConfigErrors (exit 2, nothing written)."""
         summary = Summary()
+        from macro.fem_import import MPI as _MPI
+
+        if case.transient and case.numerics.transport == "p1_fct" and _MPI.COMM_WORLD.size > 1:
+            raise ConfigError(case.file, "numerics.transport", "p1_fct runs on one process only; use dg0_upwind "
+                                                               "or p1_galerkin under MPI")
         with summary.stage("mesh"):
             domain = load_domain(case.geometry)
         with summary.stage("setup"):
@@ -176,6 +181,10 @@ class Simulation:
             self.summary.reason = f"internal error: {exc.__class__.__name__}: {exc}"
             traceback.print_exc()
             code = 1
+            comm = self.domain.mesh.comm
+            if comm.size > 1:  # the other ranks may wait in a collective call: stop them all
+                self.write_summary(started) if self.is_root else None
+                comm.Abort(1)
         self.write_summary(started)
         if self.is_root:
             msg = "ok" if code == 0 else f"FAILED ({self.summary.reason})"

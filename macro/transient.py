@@ -12,8 +12,6 @@ import csv
 import io
 import math
 import sys
-from dataclasses import dataclass
-
 import numpy as np
 
 from macro.atomic import write_text
@@ -28,30 +26,6 @@ from macro.timestep import AdaptiveTimeStepper, StepControl, TimeStepFailure
 from macro.transport import FinesTransport
 
 fem = dolfinx.fem
-
-
-@dataclass
-class Snapshot:
-    """Transport state at the start of a step, restored when the step is retried."""
-
-    cf: np.ndarray
-    ct: np.ndarray | None
-    t: float
-    inflow: float
-    outflow: float
-    source: float
-
-
-def snapshot(tr: FinesTransport) -> Snapshot:
-    return Snapshot(tr.Cf.x.array.copy(), None if tr.Ct is None else tr.Ct.x.array.copy(), tr.t,
-                    tr.cumulative_inflow, tr.cumulative_outflow, tr.cumulative_source)
-
-
-def restore(tr: FinesTransport, s: Snapshot) -> None:
-    tr.Cf.x.array[:] = s.cf
-    if tr.Ct is not None:
-        tr.Ct.x.array[:] = s.ct
-    tr.t, tr.cumulative_inflow, tr.cumulative_outflow, tr.cumulative_source = s.t, s.inflow, s.outflow, s.source
 
 
 class Coupled:
@@ -131,7 +105,7 @@ class Coupled:
         """Picard-coupled step. Returns (converged, passes, relative kappa change, reason)."""
         case, fields = self.case, self.sim.fields
         n = case.numerics
-        start = snapshot(self.tr)
+        start = self.tr.checkpoint()
         kappa_start = fields.kappa.x.array.copy()
         feedback = case.has("permeability_feedback")
         C_prev = fields.C.x.array.copy()
@@ -139,12 +113,12 @@ class Coupled:
         passes = 0
         for k in range(n.coupling_max_iter):
             if k > 0:
-                restore(self.tr, start)
+                self.tr.restore(start)
                 self.refresh_coefficients(solve_flow=feedback)
             info = self.tr.step(dt)
             passes += 1
             if not (np.isfinite(info.cf_min) and np.isfinite(info.cf_max)):
-                restore(self.tr, start)
+                self.tr.restore(start)
                 return False, passes, math.inf, "non-finite concentration"
             self.update_C()
             C_new = fields.C.x.array
@@ -161,7 +135,7 @@ class Coupled:
         kappa_change = float(np.max(np.abs(fields.kappa.x.array - kappa_start) / np.maximum(kappa_start, 1e-300)))
         kappa_change = self.sim.domain.mesh.comm.allreduce(kappa_change, op=max_op())
         if not converged:
-            restore(self.tr, start)
+            self.tr.restore(start)
             self.update_C()
             self.refresh_coefficients(solve_flow=feedback)
             return False, passes, kappa_change, f"coupling change {change:.3g} > tol {n.coupling_tol:g}"

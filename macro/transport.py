@@ -325,7 +325,10 @@ class FinesTransport:
         if self.trapping:
             data += [self._kf.x.array, self._kt.x.array]
         signature = np.concatenate(data)
-        if self._signature is not None and np.array_equal(signature, self._signature):
+        same = self._signature is not None and np.array_equal(signature, self._signature)
+        # the decision must be collective: assembly is a collective operation under MPI
+        same = self._mesh.comm.allreduce(bool(same), op=MPI.LAND)
+        if same:
             self.counts["reassemblies_skipped"] += 1  # same coefficients: matrices and factorisation reused
             return
         self._signature = signature

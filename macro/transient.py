@@ -157,6 +157,8 @@ class Recorder:
     def __init__(self, sim, coupled: Coupled):
         self.sim, self.coupled = sim, coupled
         self.ledger: list[list[float]] = []
+        self.regions = list(sim.domain.regions)
+        self.ledger_header = self.LEDGER + tuple(f"fines_{name}" for name in self.regions)
         self.breakthrough: list[list[float]] = []
         self.profile_rows: list[list] = []
         g = sim.case.geometry
@@ -182,9 +184,11 @@ class Recorder:
         tr, sim = self.coupled.tr, self.sim
         free, trapped = tr.mass()
         err = tr.balance_error(self.initial_transport_mass)
-        self.ledger.append([tr.t, dt, free, trapped, self.immobile, tr.cumulative_inflow, tr.cumulative_outflow,
-                            err, self.Q()])
         C = sim.fields.C.x.array
+        w = sim.domain.radius_weight()
+        per_region = [sim.domain.integrate(sim.fields.C * w * sim.domain.dx(name)) for name in self.regions]
+        self.ledger.append([tr.t, dt, free, trapped, self.immobile, tr.cumulative_inflow, tr.cumulative_outflow,
+                            err, self.Q()] + per_region)
         s = sand_content(C, sim.mats.porosity0)
         for probe in self.probes:
             Cz, sz = probe.sample(sim.domain, C), probe.sample(sim.domain, s)
@@ -196,7 +200,7 @@ class Recorder:
         if not self.sim.is_root:
             return
         folder = self.sim.folder
-        write_text(folder / "ledger.csv", _csv(self.LEDGER, self.ledger))
+        write_text(folder / "ledger.csv", _csv(self.ledger_header, self.ledger))
         write_text(folder / "breakthrough.csv", _csv(self.BREAK, self.breakthrough))
         write_text(folder / "profiles.csv", _csv(("t", "profile", "r", "z", "C", "sand_content"),
                                                  self.profile_rows))
@@ -319,9 +323,10 @@ def _plots(sim, coupled: Coupled, rec: Recorder) -> None:
     sim.picture(coupled.darcy_result, "final_state.png")
     if not sim.is_root:
         return
-    cols = {k: np.array([row[i] for row in rec.ledger]) for i, k in enumerate(rec.LEDGER)}
+    cols = {k: np.array([row[i] for row in rec.ledger]) for i, k in enumerate(rec.ledger_header)}
     history_plot(sim.folder / "ledger.png", cols, "t",
-                 [("fines volume [m^3]", ["free_mass", "trapped_mass", "outflow", "inflow"]),
+                 [("fines volume [m^3]", ["free_mass", "trapped_mass", "outflow", "inflow"]
+                   + [f"fines_{n}" for n in rec.regions if len(rec.regions) > 1]),
                   ("balance error [m^3]", ["balance_error"]), ("Q [m^3/s]", ["Q"])],
                  f"{sim.case.name}: fines ledger")
     if rec.probes:

@@ -18,6 +18,7 @@ TRANSPORT_SCHEMES = ("dg0_upwind", "p1_galerkin", "p1_fct")  # macro.transport.S
 TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")  # macro.transport.TIME_SCHEMES
 OUTSIDE_TABLE = ("clamp", "error", "fit")
 TABLE_SAMPLES = ("nominal", "lower", "upper")
+LAW_SOURCES = ("auto", "table", "explicit")
 OUTPUT_FORMATS = ("vtx", "xdmf")
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -61,6 +62,7 @@ class Constitutive:
     table: Path | None = None
     outside_table: str = "clamp"
     sample: str = "nominal"  # shift table values by -1 / +1 standard error: lower / upper
+    source: str = "auto"  # auto: explicit laws where given, the table for the rest; table: the table first
 
 
 @dataclass(frozen=True)
@@ -221,14 +223,17 @@ def _effects(top: Section) -> frozenset[str]:
 
 
 def _constitutive(sec: Section, base: Path) -> Constitutive:
-    sec.reject_unknown(("table", "outside_table", "sample"))
+    sec.reject_unknown(("table", "outside_table", "sample", "source"))
     table = None
     if sec.has("table"):
         table = (base / sec.string("table")).resolve()
         if not table.is_file():
             raise sec.error("table", f"file not found: {table}")
+    source = sec.string("source", "auto", choices=LAW_SOURCES)
+    if source == "table" and table is None:
+        raise sec.error("source", "'table' needs constitutive.table")
     return Constitutive(table, sec.string("outside_table", "clamp", choices=OUTSIDE_TABLE),
-                        sec.string("sample", "nominal", choices=TABLE_SAMPLES))
+                        sec.string("sample", "nominal", choices=TABLE_SAMPLES), source)
 
 
 def _law(sec: Section, law_name: str) -> Law:
@@ -280,7 +285,9 @@ def _materials(sec: Section, geometry, constitutive: Constitutive, effects) -> d
         needed = [ln for ln in ("kappa", "lambda", "delta", "l_f", "l_t")
                   if {"kappa": True, "lambda": "advection" in effects, "delta": "dispersion" in effects,
                       "l_f": "trapping" in effects, "l_t": "trapping" in effects}[ln]]
-        missing = [ln for ln in needed if ln not in laws]
+        missing = [ln for ln in needed if ln not in laws or constitutive.source == "table"]
+        if constitutive.source == "explicit" and missing:
+            raise m.error("laws", f"no law for {', '.join(missing)} (constitutive.source: explicit)")
         if missing:
             if constitutive.table is None:
                 raise m.error("laws", f"no law for {', '.join(missing)} and no constitutive.table to take it from")

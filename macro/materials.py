@@ -67,7 +67,8 @@ def _closures(case: Case, mat, counters: ClosureCounters, table_closures) -> Mat
                                                and law_name in mat.laws)
         if not needed:
             continue
-        if law_name in mat.laws:
+        from_table = case.constitutive.source == "table" and law_name != "delta_T" and table_closures is not None
+        if law_name in mat.laws and not from_table:
             built[field] = Closure(mat.laws[law_name], mat.porosity, case.numerics.porosity_min,
                                    case.constitutive.outside_table, counters, f"materials.{mat.name}.laws.{law_name}")
         elif table_closures is not None:

@@ -139,3 +139,20 @@ def test_wrong_schema_exit_2(table_case, tmp_path, capsys):
     code = main([str(path), "--output-dir", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "schema" in err and len(err.strip().splitlines()) == 1
+
+
+def test_one_key_switches_explicit_laws_to_table(table_case):
+    """A case with explicit laws switches to the table with constitutive.source: table."""
+    path = table_case()
+    data = yaml.safe_load(path.read_text())
+    data["materials"]["column"]["laws"] = {"kappa": {"constant": 1e-12}, "lambda": {"constant": 0.1},
+                                           "delta": {"constant": 1e-3}, "l_f": {"constant": 1.0},
+                                           "l_t": {"constant": 1.0}}
+    path.write_text(yaml.safe_dump(data))
+    explicit, _ = closures(path)
+    assert explicit.lam(np.array([0.05]))[0] == 0.1
+    data["constitutive"]["source"] = "table"
+    path.write_text(yaml.safe_dump(data))
+    tabled, _ = closures(path)
+    assert tabled.lam(np.array([0.0]))[0] == pytest.approx(skeleton_table().lam[0], rel=1e-14)
+    assert tabled.kappa(np.array([0.0]))[0] == pytest.approx(skeleton_table().kappa0_over_d2 * D**2, rel=1e-12)

@@ -1,6 +1,6 @@
 """Cost of one PFV flow evaluation vs number of spheres (RND skeleton + fines), and the merge knob.
 
-    .venv/bin/python -m benchmarks.micro_flow_scaling [--quick] [--max-n 110000]
+    .venv/bin/python -m benchmarks.micro_flow_scaling [--quick] [--max-n 110000] [--cgal-python PY]
 
 Every size runs in a fresh subprocess (clean peak RSS).  Stages: triangulation (periodic power
 triangulation: images + Qhull + selection + neighbours), geometry (facet geometry + matrix
@@ -30,7 +30,52 @@ C_FINES = 0.067  # fines concentration of the anchor case (34.6k spheres in an 8
 MU = 1.0e-3
 
 
-def _one(box: float, seed: int, repeats: int, merge_tols: list[float]) -> dict:
+_CGAL_SNIPPET = r"""
+import sys, time
+import numpy as np
+from CGAL.CGAL_Kernel import Point_3, Weighted_point_3
+from CGAL.CGAL_Triangulation_3 import Regular_triangulation_3
+a = np.load(sys.argv[1])
+c0 = time.process_time()
+wp = [Weighted_point_3(Point_3(float(x), float(y), float(z)), float(w)) for x, y, z, w in a]
+c1 = time.process_time()
+T = Regular_triangulation_3()
+T.insert(wp)
+c2 = time.process_time()
+idx = {(float(x), float(y), float(z)): i for i, (x, y, z, w) in enumerate(a)}
+cells = []
+for c in T.finite_cells():
+    v = []
+    for k in range(4):
+        p = c.vertex(k).point().point()
+        v.append(idx[(p.x(), p.y(), p.z())])
+    cells.append(v)
+c3 = time.process_time()
+print("CGAL", len(a), len(cells), c1 - c0, c2 - c1, c3 - c2)
+"""
+
+
+def _cgal_compare(tri, cgal_python: str) -> dict:
+    """Time CGAL Regular_triangulation_3 (SWIG ``cgal`` wheel, run by another interpreter) on
+    exactly the image points that Qhull triangulates here."""
+    from micro.triangulation import _images
+
+    ids, shs = _images(tri.centers, tri.box, tri.halo)
+    pts = np.column_stack([tri.centers[ids] + shs * tri.box, tri.radii[ids] ** 2])
+    with tempfile.TemporaryDirectory() as td:
+        f = os.path.join(td, "pts.npy")
+        np.save(f, pts)
+        out = subprocess.run([cgal_python, "-c", _CGAL_SNIPPET, f], capture_output=True, text=True)
+    line = [s for s in out.stdout.splitlines() if s.startswith("CGAL ")]
+    if out.returncode or not line:
+        return {"error": out.stderr[-300:]}
+    _, n, m, t_wp, t_ins, t_ext = line[0].split()
+    return {"points": int(n), "cells": int(m), "make_points": float(t_wp), "insert": float(t_ins),
+            "extract": float(t_ext), "qhull": tri.timings["qhull_cpu"]}
+
+
+def _one(box: float, seed: int, repeats: int, merge_tols: list[float],
+         cgal_python: str | None = None) -> dict:
     """Run inside the child process."""
     import resource
 
@@ -45,7 +90,9 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float]) -> dict:
     q = insert_fines(make_skeleton("FCC", D_C, 2, 0), 0.01, D_C / 8, 0)
     FlowSystem(periodic_power_triangulation(q.centers, q.radii, q.box), MU).solve([0, 0, -1.0])
     best = None
+    tri = fs = sol = sol2 = None
     for _ in range(repeats):
+        tri = fs = sol = sol2 = None  # free the previous repeat (peak RSS of one evaluation)
         # CPU time of this (single-threaded) process: on an idle core it equals wall time, and
         # unlike wall time it is not inflated by other jobs sharing the machine
         clk = time.process_time
@@ -61,7 +108,7 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float]) -> dict:
         t5 = clk()
         rec = {
             "triangulation": t2 - t1,
-            "qhull": tri.timings["qhull"],
+            "qhull": tri.timings["qhull_cpu"],
             "geometry": fs.cpu_timings["geometry"] + fs.cpu_timings["assembly"],
             "factorization": fs.cpu_timings["factorization"],
             "solve": t4 - t3,
@@ -71,6 +118,7 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float]) -> dict:
         }
         if best is None or rec["total"] < best["total"]:
             best = rec
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
     knob = []
     for mt in merge_tols:
         ta = time.perf_counter()
@@ -78,8 +126,8 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float]) -> dict:
         k = f2.solve([0.0, 0.0, -1.0]).permeability(MU)
         knob.append({"merge_tol": mt, "n_pores": f2.n_pores, "kappa_over_d2": k / D_C**2,
                      "factorization": f2.cpu_timings["factorization"], "build": time.perf_counter() - ta})
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
-    return {"box_over_d": box, "n_spheres": p.n, "n_coarse": p.n_coarse, "n_fines": p.n_fines,
+    cg = _cgal_compare(tri, cgal_python) if cgal_python else None
+    return {"cgal": cg, "box_over_d": box, "n_spheres": p.n, "n_coarse": p.n_coarse, "n_fines": p.n_fines,
             "n_cells": tri.n_cells, "n_pores": fs.n_pores, "n_images": tri.n_images,
             "kappa_over_d2": sol.permeability(MU) / D_C**2, "porosity": p.porosity,
             "linear_check": float(abs(sol2.q[2] / sol.q[2] - 2.0)), "packing": t_pack,
@@ -108,11 +156,13 @@ def main(argv=None):
     ap.add_argument("--max-n", type=float, default=1.1e5, help="largest number of spheres")
     ap.add_argument("--time-cap", type=float, default=240.0,
                     help="stop growing N once one size took longer than this [s]")
+    ap.add_argument("--cgal-python", type=str, default=None,
+                    help="a Python interpreter with the `cgal` wheel: times CGAL on the anchor case")
     ap.add_argument("--child", type=str, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
-        box, seed, rep, tols = json.loads(a.child)
-        print("RESULT " + json.dumps(_one(box, seed, rep, tols)))
+        box, seed, rep, tols, cg = json.loads(a.child)
+        print("RESULT " + json.dumps(_one(box, seed, rep, tols, cg)))
         return 0
     # N ~ 66.7 box^3 for RND + C = 0.067 of d_c/8 fines
     boxes = [2.5, 3.6, 5.3] if a.quick else [2.5, 3.6, 5.3, 6.5, 8.0, 9.5, 11.6]
@@ -123,11 +173,13 @@ def main(argv=None):
         if 66.7 * box**3 > a.max_n:
             print(f"skip box {box}: above --max-n")
             continue
-        tols = [1e-7, 0.03, 0.1, 0.2] if abs(box - 8.0) < 1e-9 else []
+        anchor = abs(box - 8.0) < 1e-9
+        tols = [1e-7, 0.03, 0.1, 0.2] if anchor else []
+        cg = a.cgal_python if anchor else None
         rep = 2 if box <= 8.0 else 1
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, "-m", "benchmarks.micro_flow_scaling", "--child",
-                              json.dumps([box, 1, rep, tols])], cwd=ROOT, env=env,
+                              json.dumps([box, 1, rep, tols, cg])], cwd=ROOT, env=env,
                              capture_output=True, text=True)
         line = [s for s in out.stdout.splitlines() if s.startswith("RESULT ")]
         if out.returncode or not line:
@@ -191,16 +243,19 @@ def write_docs(rows):
          "Generated by `.venv/bin/python -m benchmarks.micro_flow_scaling` (do not edit by hand).", "",
          "Times are CPU seconds of the single-threaded process (`time.process_time`; equal to wall "
          "time on an idle core, and not inflated by the other jobs sharing this 2-core machine); "
-         "the wall time of the whole evaluation is in the CSV (`wall_total`). Qhull column: wall time.",
+         "the wall time of the whole evaluation is in the CSV (`wall_total`).",
          "",
          "One flow evaluation = periodic power triangulation + facet geometry and matrix assembly + "
          "sparse factorisation (MUMPS LU, METIS ordering, through PETSc) + one solve, on one core "
          "(OMP_NUM_THREADS=1). Packings: RND skeleton (d_c = 5 mm) with fines d_f = d_c/8 at C = "
          f"{C_FINES}; best of 2 runs for N <= 35k. Peak RSS is that of a fresh process per size "
-         "(includes the Python/PETSc baseline, ~150-250 MiB).",
+         "(includes the Python/PETSc baseline, ~150-250 MiB), taken after the "
+         "flow evaluation and before the extra merge-knob runs.",
          f"Machine load average during the run: {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
-         "(2 cores shared with other jobs: absolute times are upper bounds).", "",
-         "| N spheres | cells | pores | triangulation [s] (Qhull) | geometry [s] | factorization [s] | "
+         "(2 cores shared with other jobs: absolute times are upper bounds, and single CPU-time "
+         "measurements scatter by about +-20 %, e.g. the factorization column of the merge-knob "
+         "table).", "",
+         "| N spheres | cells | pores | triangulation [s] (of which Qhull) | geometry [s] | factorization [s] | "
          "solve [s] | re-solve [s] | total [s] | peak RSS [MiB] | kappa/d^2 |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -225,6 +280,21 @@ def write_docs(rows):
               "- the factorisation dominates; iterative alternatives measured on the same matrix "
               "(PETSc CG + GAMG, CG + ICC(0/1), rtol 1e-6) needed 75-600 iterations and were slower "
               "than the direct solve, because conductances span > 6 decades."]
+        cg = anchor.get("cgal")
+        if cg and "error" not in cg:
+            L += ["", "### CGAL side by side (same image points, CPU s)", "",
+                  f"The `cgal` wheel (SWIG bindings of CGAL Regular_triangulation_3, installed in a "
+                  f"separate interpreter, not a project dependency) on the {cg['points']} weighted "
+                  f"image points of the anchor case: building the Weighted_point_3 list "
+                  f"{cg['make_points']:.2f} s, insertion {cg['insert']:.2f} s, extracting the "
+                  f"{cg['cells']} cells with their vertex indices through the bindings (Python loop) "
+                  f"{cg['extract']:.2f} s; total {cg['make_points'] + cg['insert'] + cg['extract']:.2f}"
+                  f" s. Qhull on the same points here: {cg['qhull']:.2f} s (lifted 4D hull, all "
+                  f"facets as numpy arrays), whole periodic triangulation {anchor['triangulation']:.2f}"
+                  f" s. CGAL's kernel is faster, but the per-cell Python access of these bindings "
+                  f"costs more than it saves, so Qhull stays the default."]
+        elif cg:
+            L += ["", f"CGAL comparison failed: {cg['error']}"]
         if anchor.get("knob"):
             L += ["", "### Accuracy/cost knob: pore merging tolerance (`merge_tol`)", "",
                   "Facets whose power-centre distance is below merge_tol x (smallest radius of the "

@@ -41,4 +41,12 @@ fluid: {viscosity: 1.0e-3, density: 1000.0, gravity: 9.81}
 effects: [flow, permeability_feedback, advection, dispersion, trapping]
 time: {end: 10.0, dt_initial: 1.0e-2, output_every: 0.5}
 numerics: {preset: balanced}
-output: {format: vtx, profiles: [{name: mid_ring, r: 0.122}, {name: axis, r: 0.0}]}
+output:
+  format: vtx
+  profiles:                    # verticals of the seed's Fig. 2: under the bucket, below its edge, across the ring
+    - {name: axis, r: 0.0}
+    - {name: under_bucket, r: 0.06}
+    - {name: bucket_edge, r: 0.100}
+    - {name: ring_inner, r: 0.110}
+    - {name: mid_ring, r: 0.122}
+    - {name: ring_outer, r: 0.134}

@@ -90,11 +90,11 @@ def cfg_path(tmp_path):
     return p
 
 
-def _cli(args, env_extra=None, **kw):
+def _cli(args, env_extra=None, timeout=120, **kw):
     env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", MPLBACKEND="Agg")
     env.update(env_extra or {})
     return subprocess.run([PY, "-m", "micro.sweep", *args], capture_output=True, text=True, env=env,
-                          cwd=ROOT, timeout=120, **kw)
+                          cwd=ROOT, timeout=timeout, **kw)
 
 
 # ------------------------------------------------------------------------------------------ flow
@@ -326,3 +326,26 @@ def test_mpi_executor_matches_serial(cfg_path, tmp_path, launch):
     a, b = read_tables(serial.table), read_tables(out)
     for sk in a:
         assert a[sk].kappa_over_d2.tobytes() == b[sk].kappa_over_d2.tobytes()
+
+
+@pytest.mark.slow
+def test_real_quick_transport_sweep(tmp_path):
+    """Issue 5 'done when': the quick coupled sweep over the four skeletons at two concentrations
+    gives finite lambda and delta with error bars; l_f finite with an error bar, or inf (no event)."""
+    pytest.importorskip("micro.transport_point")
+    out = tmp_path / "q.h5"
+    r = _cli([str(ROOT / "tables" / "default_sweep.yaml"), "--quick", "--output", str(out), "--jobs", "2"],
+             timeout=3600)  # about 5 min on 2 free cores
+    assert r.returncode == 0, r.stderr
+    tabs = read_tables(out)
+    assert set(tabs) == {"FCC", "FCC_star", "SC_star", "RND"}
+    for sk, t in tabs.items():
+        i = t.C > 0
+        assert i.sum() >= 1 and np.all(np.isnan(t.lam[~i]))
+        assert np.all(np.isfinite(t.lam[i]) & (t.lam_se[i] > 0)), sk
+        assert np.all(np.isfinite(t.delta_over_d[i]) & (t.delta_over_d_se[i] > 0)), sk
+        lf, lf_se = t.l_f_over_d[i], t.l_f_over_d_se[i]
+        assert np.all((np.isfinite(lf) & (lf_se > 0)) | (np.isinf(lf) & np.isnan(lf_se))), sk
+        ev = t.extras["n_trapping_events"][i]
+        assert np.all(np.isinf(lf) == (ev == 0)), sk
+    assert (tmp_path / "q_transport.png").is_file()

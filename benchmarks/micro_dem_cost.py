@@ -6,8 +6,8 @@ Writes docs/micro_dem_performance.{csv,png,md}.  Packings: FCC_star skeletons (1
 side) with fines at C = 0.012-0.05, d_f = d_c / 8, contact stiffness 1e3 N/m, damping 0.1,
 dt = 0.2 dt_crit, gradient 1e4 Pa/m (the default sweep settings).
   * DEM: dry steps (no fluid) of fines with random velocities (0.05 m/s), seconds per fine per step.
-  * coupled: run_coupled with the micro.transport_point policy (gradients refreshed every 10 steps,
-    regularity checked every 10 steps, rebuild when > 0.1 % of the cells are inverted or > 5 % of
+  * coupled: run_coupled with the micro.transport_point policy (gradients refreshed and
+    regularity checked every 10 steps, rebuild when > 0.1 % of the cells are inverted or > 20 % of
     the faces non-regular), fines moving (0.05 m/s along the flow + 0.02 m/s random); the step
     cost is split into contacts (cell list + forces), volume rates, solve (pressure system with the
     reused factorisation), forces (PFV forces on spheres), check (validity), integration and the
@@ -33,8 +33,10 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from micro import coupled, dem, packing  # noqa: E402
-from micro.transport_point import (CHECK_EVERY, FLOW_EVERY, INVERSION_TOLERANCE,  # noqa: E402
-                                   NONREGULAR_TOLERANCE, RATE_REFRESH_EVERY)
+from micro.transport_point import (FLOW_EVERY, INVERSION_TOLERANCE,  # noqa: E402
+                                   NONREGULAR_TOLERANCE)
+
+GEOMETRY_EVERY = 10  # steps between void-volume gradient refreshes and regularity checks
 
 D_C = 5e-3
 SIZES = [(1, 0.04), (2, 0.012), (2, 0.04), (3, 0.04), (4, 0.05)]  # (unit cells, C) ~ 1e2 .. 1e4 fines
@@ -72,7 +74,8 @@ def coupled_cost_once(pk, n_steps: int, flow_every: int = 1) -> dict:
     kw = dict(viscosity=1e-3, fluid_density=1000.0, fine_density=2650.0, pressure_gradient=1e4,
               stiffness=1e3, damping=0.1, dt_safety=0.2, seed=0,
               nonregular_tolerance=NONREGULAR_TOLERANCE, inversion_tolerance=INVERSION_TOLERANCE,
-              check_every=CHECK_EVERY, rate_refresh_every=RATE_REFRESH_EVERY, flow_every=flow_every)
+              check_every=max(1, GEOMETRY_EVERY // flow_every),
+              rate_refresh_every=max(1, GEOMETRY_EVERY // flow_every), flow_every=flow_every)
     # representative transport state: drift 0.05 m/s along the flow plus 0.02 m/s random
     rng = np.random.default_rng(1)
     v0 = 0.02 * rng.normal(size=(pk.n_fines, 3))
@@ -122,11 +125,16 @@ def main(argv=None) -> int:
         n_cpl = max(100, int(1e5 / F)) if not a.quick else 20
         c_dem = dem_cost(pk, n_dem)
         cc = coupled_cost(pk, n_cpl)
-        cc10 = coupled_cost(pk, max(n_cpl, 10 * FLOW_EVERY), repeats=1, flow_every=FLOW_EVERY)
+        # long enough that rebuilds happen and are amortised (fines cross cells)
+        cc10 = coupled_cost(pk, 2000 if not a.quick else 10 * FLOW_EVERY, repeats=1,
+                            flow_every=FLOW_EVERY)
         row = dict(n_fines=F, n_coarse=pk.n_coarse, cells=cells, C=round(pk.concentration, 4),
                    dem_s_per_fine_step=c_dem, coupled_step_s=cc["step_s"],
                    coupled_s_per_fine_step=cc["step_s"] / F, coupled_steps=cc["steps"],
-                   coupled_interval_step_s=cc10["step_s"],
+                   coupled_interval_step_s=cc10["step_s"], interval_steps=cc10["steps"],
+                   interval_rebuilds=cc10["rebuilds"],
+                   interval_rebuild_share=(cc10["per_step"]["triangulation"]
+                                           + cc10["per_step"]["flow_setup"]) / cc10["step_s"],
                    rebuilds_during=cc["rebuilds"], build_triangulation_s=cc["build_triangulation_s"],
                    build_flow_setup_s=cc["build_flow_setup_s"])
         for k in STAGES:
@@ -178,23 +186,24 @@ def main(argv=None) -> int:
           "(a load above 1 per core inflates every number).", "",
           "FCC_star skeletons with fines d_f = d_c/8 inserted at C; stiffness 1e3 N/m, damping 0.1, "
           "dt = 0.2 dt_crit; coupled policy of `micro.transport_point` (void-volume gradients "
-          f"refreshed every {RATE_REFRESH_EVERY} flow solve(s), regularity checked every "
-          f"{CHECK_EVERY} flow solve(s), rebuild when > {100 * INVERSION_TOLERANCE:.1f} % of the cells are inverted or > "
+          f"refreshed and regularity checked every {GEOMETRY_EVERY} steps, rebuild when > {100 * INVERSION_TOLERANCE:.1f} % of the cells are inverted or > "
           f"{100 * NONREGULAR_TOLERANCE:.0f} % of the faces non-regular); fines moving at 0.05 m/s "
           "along the flow plus 0.02 m/s random.  `coupled step` solves the flow every step (the "
           f"full coupling); the last column solves it every {FLOW_EVERY} steps (the coupling "
           "interval micro.transport_point uses), amortised per step.", "",
           "| fines | coarse | C | DEM s/fine/step | coupled step [ms] | coupled s/fine/step | "
           + " | ".join(f"{k} %" for k in STAGES) + " | rebuilds | first triangulation [s] | "
-          f"first flow setup [s] | step, flow every {FLOW_EVERY} [ms] |",
-          "|" + "---|" * (6 + len(STAGES) + 4)]
+          f"first flow setup [s] | step, flow every {FLOW_EVERY} [ms] | its rebuilds | "
+          "rebuild share % |",
+          "|" + "---|" * (6 + len(STAGES) + 6)]
     for r in rows:
         md.append(f"| {r['n_fines']} | {r['n_coarse']} | {r['C']} | {r['dem_s_per_fine_step']:.2e} | "
                   f"{r['coupled_step_s'] * 1e3:.2f} | {r['coupled_s_per_fine_step']:.2e} | "
                   + " | ".join(f"{100 * r['share_' + k]:.1f}" for k in STAGES)
                   + f" | {r['rebuilds_during']} in {r['coupled_steps']} steps | "
                   f"{r['build_triangulation_s']:.3f} | {r['build_flow_setup_s']:.3f} | "
-                  f"{r['coupled_interval_step_s'] * 1e3:.2f} |")
+                  f"{r['coupled_interval_step_s'] * 1e3:.2f} | {r['interval_rebuilds']} in "
+                  f"{r['interval_steps']} steps | {100 * r['interval_rebuild_share']:.0f} |")
     big = rows[-1]
     md += ["", "Anchors and targets (issue 5): YADE DEM 4-5e-7 s per particle per step; DEM here "
            f"{min(r['dem_s_per_fine_step'] for r in rows):.2e} - {max(r['dem_s_per_fine_step'] for r in rows):.2e}"
@@ -205,7 +214,12 @@ def main(argv=None) -> int:
            "Shares: `triangulation` and `flow_setup` are the rebuilds during the run, amortised per "
            "step (the first build is listed separately); `solve` is the pressure solve with the "
            "reused factorisation; `volume_rate` the pore volume rates (and inversion test); "
-           "`forces` the PFV forces on spheres; `contacts` the DEM cell list and contact forces.",
+           "`forces` the PFV forces on spheres; `contacts` the DEM cell list and contact forces.  "
+           f"The flow-every-{FLOW_EVERY} runs are 2000 steps long so that rebuilds (triangulation + "
+           "flow setup, whose first-build cost is listed) occur and are amortised; their share of "
+           "the step is the last column.  Rebuilds are triggered by inverted cells and lost "
+           "regularity, i.e. by fines moving across cells; their rate grows with the number of "
+           "fines, so at 1e4 fines they can dominate the step.",
            "", "![cost](micro_dem_performance.png)", ""]
     atomic_write(out.with_suffix(".md"), "\n".join(md))
     print(f"wrote {out.with_suffix('.md')}")

@@ -401,31 +401,6 @@ def check_triangulation(tets, shifts, opp, opp_shift, xall, rall, box, moving, t
     return n_inv, n_nonreg
 
 
-@njit(cache=True)
-def orientation_signs(tets, shifts, xall, box):
-    """Sign (+1/-1) of the signed volume of every cell."""
-    M = tets.shape[0]
-    out = np.empty(M)
-    for t in range(M):
-        x0 = xall[tets[t, 0]] + shifts[t, 0] * box
-        e1 = xall[tets[t, 1]] + shifts[t, 1] * box - x0
-        e2 = xall[tets[t, 2]] + shifts[t, 2] * box - x0
-        e3 = xall[tets[t, 3]] + shifts[t, 3] * box - x0
-        vol6 = (e1[0] * (e2[1] * e3[2] - e2[2] * e3[1]) - e1[1] * (e2[0] * e3[2] - e2[2] * e3[0])
-                + e1[2] * (e2[0] * e3[1] - e2[1] * e3[0]))
-        out[t] = 1.0 if vol6 >= 0.0 else -1.0
-    return out
-
-
-@njit(cache=True)
-def _continuous_positions(xall, n_coarse, pos_build, upos, upos_build, vel, vel_all):
-    """xall[nc:] = positions continuous since the build; vel_all[nc:] = fine velocities."""
-    for i in range(upos.shape[0]):
-        for d in range(3):
-            xall[n_coarse + i, d] = pos_build[i, d] + (upos[i, d] - upos_build[i, d])
-            vel_all[n_coarse + i, d] = vel[i, d]
-
-
 def total_external(fluid, body, has_body, ext):
     """ext = fluid (+ body) forces, in place."""
     if has_body:

@@ -401,6 +401,15 @@ def check_triangulation(tets, shifts, opp, opp_shift, xall, rall, box, moving, t
     return n_inv, n_nonreg
 
 
+@njit(cache=True)
+def _continuous_positions(xall, n_coarse, pos_build, upos, upos_build, vel, vel_all):
+    """xall[nc:] = positions continuous since the build; vel_all[nc:] = fine velocities."""
+    for i in range(upos.shape[0]):
+        for d in range(3):
+            xall[n_coarse + i, d] = pos_build[i, d] + (upos[i, d] - upos_build[i, d])
+            vel_all[n_coarse + i, d] = vel[i, d]
+
+
 def total_external(fluid, body, has_body, ext):
     """ext = fluid (+ body) forces, in place."""
     if has_body:

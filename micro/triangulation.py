@@ -12,8 +12,9 @@ One representative per periodic class of tetrahedra: the image whose power centr
 canonical, translation-independent vertex order, hence bit-identical for all images) lies in
 [0, box).  The result is certified: for every representative the ball around its power centre of
 radius sqrt(R_orth^2 + r_max^2) lies inside the halo region, so no missing image can violate its
-empty-power-sphere property and all its vertices are present; otherwise the halo is enlarged and the
-hull recomputed.  Neighbours are found combinatorially (every facet, up to a period translation,
+empty-power-sphere property and all its vertices are present; a class whose ball leaves the halo
+may instead be missing, which shows as a volume deficit.  In either case the halo is enlarged (x1.5)
+and the hull recomputed, so the result is complete (volumes sum to the box volume) and regular.  Neighbours are found combinatorially (every facet, up to a period translation,
 is shared by exactly two representatives), with the integer period shift of the neighbour.
 """
 from __future__ import annotations
@@ -272,8 +273,8 @@ def _select_kernel(simp, ids, shs, centers, radii, box, h, rmax2, tets, shifts, 
                 p[v, d] = centers[vid[v], d] + (vs[v, d] - vs[0, d]) * box[d]
             w[v] = radii[vid[v]] ** 2
         z, r2 = _power_center(p, w)
-        if not (np.isfinite(z[0]) and np.isfinite(z[1]) and np.isfinite(z[2])):
-            continue
+        if not (abs(z[0]) < 1e6 * box[0] and abs(z[1]) < 1e6 * box[1] and abs(z[2]) < 1e6 * box[2]):
+            continue  # (nearly) flat simplex of the vertical rim of the lifted hull, or inf/nan
         rep = True
         kf = np.empty(3, dtype=np.int64)
         for d in range(3):

@@ -3,8 +3,22 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from pathlib import Path
 from typing import Any, Iterable
+
+import yaml
+
+
+class YamlLoader(yaml.SafeLoader):
+    """Safe loader that also reads 1e4 / 1.0e-3 as floats (YAML 1.2; PyYAML alone needs 1.0e+4)."""
+
+
+YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+"
+               r"|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"),
+    list("-+0123456789."))
 
 
 class ConfigError(ValueError):
@@ -147,8 +161,6 @@ def _kind(value: Any) -> str:
 
 def load_yaml(path: str | Path) -> Any:
     """Read a YAML file; unreadable or malformed files become ConfigError (one line)."""
-    import yaml
-
     path = Path(path)
     if not path.is_file():
         raise ConfigError(path, "", "file not found")
@@ -157,7 +169,7 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise ConfigError(path, "", f"cannot be read ({exc.strerror})") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=YamlLoader)  # noqa: S506 (safe loader subclass)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -41,6 +41,8 @@ from typing import Any
 
 import yaml
 
+from macro.schema import YamlLoader
+
 SKELETONS = ("FCC", "SC", "FCC_star", "SC_star", "RND")
 LATTICES = ("FCC", "SC", "FCC_star", "SC_star")
 EFFECTS = ("flow", "transport", "trapping", "gravity")
@@ -52,15 +54,7 @@ SKELETON_PARAMS = {
 }
 
 
-class _Loader(yaml.SafeLoader):
-    """Safe loader that also reads 1e4 / 1.0e-3 as floats (YAML 1.2; PyYAML alone needs 1.0e+4)."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+"
-               r"|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"),
-    list("-+0123456789."))
+_Loader = YamlLoader  # shared with the case loader: reads 1e4 as a float
 
 
 class SweepConfigError(ValueError):

@@ -125,3 +125,10 @@ def test_malformed_case_cli_exit_2(tmp_path, name):
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert str(path) in lines[0]
     assert not out.exists()
+
+
+def test_exponent_without_dot_is_a_number(tmp_path):
+    """YAML 1.2 style 1e-9 (PyYAML alone would read a string) is accepted as a number."""
+    path = tmp_path / "c.yaml"
+    path.write_text((ROOT / "cases" / "column_flow.yaml").read_text().replace("1.0e-9", "1e-9"))
+    assert load_case(path).materials["column"].laws["kappa"].value == 1e-9

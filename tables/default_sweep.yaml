@@ -4,20 +4,25 @@
 output: default.h5                      # relative to this file -> tables/default.h5
 skeletons: [FCC, FCC_star, SC_star, RND]
 concentrations:                         # up to ~85-90% of the largest C random insertion reaches
-  FCC: [0.0, 0.007, 0.014, 0.021, 0.028, 0.035, 0.042]        # max reached 0.0485 (3 cells)
-  FCC_star: [0.0, 0.008, 0.016, 0.024, 0.032, 0.040, 0.048]   # max reached 0.056
-  SC_star: [0.0, 0.02, 0.04, 0.06, 0.08, 0.10, 0.12]          # max reached 0.135 (4 cells)
-  RND: [0.0, 0.011, 0.022, 0.033, 0.044, 0.055, 0.066]        # max reached 0.078 (edge 6 d_c)
+  FCC: [0.0, 0.008, 0.016, 0.024, 0.032, 0.040]              # max reached 0.0485
+  FCC_star: [0.0, 0.009, 0.018, 0.027, 0.036, 0.045]          # max reached 0.056
+  SC_star: [0.0, 0.024, 0.048, 0.072, 0.096, 0.120]           # max reached 0.135
+  RND: [0.0, 0.013, 0.026, 0.039, 0.052, 0.065]               # max reached 0.078
 seeds: 3
-box: {FCC: 3, FCC_star: 3, SC_star: 4, RND: 6.0}   # unit cells per side; RND: box edge in d_c
+# Boxes and durations are sized so that the whole sweep (72 points) runs in under an hour on 2 cores
+# (docs/default_tables.md records the run); the flow-only sweep tables/flow_sweep.yaml uses larger boxes
+# and shows the box-size effect on kappa.
+box: {FCC: 2, FCC_star: 2, SC_star: 3, RND: 4.0}   # unit cells per side; RND: box edge in d_c
 effects: [flow, transport, trapping]
 d_c: 5.0e-3                             # m (seed paper)
 fluid: {viscosity: 1.0e-3, density: 1000.0}
 forcing: {pressure_gradient: 1.0e4}     # Pa/m (about one hydraulic gradient)
 fines: {density: 2650.0, d_over_df: 8.0}
 contact: {stiffness: 1.0e3, damping: 0.1}
-run: {duration_over_transit: 20.0, dt_safety: 0.2}
-statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 5.0, fit_start_fraction: 0.2, n_bootstrap: 200}
+run: {duration_over_transit: 8.0, dt_safety: 0.2}
+# trap detection: a fine is trapped while it moves less than 0.02 d_c in one transit time d_c/v_w; a detected
+# trapped period is shorter than the stop by about one window, so the window is kept at one transit time
+statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
 skeleton_params:
   FCC_star: {enlargement: 0.02, displacement: 0.9}
   SC_star: {enlargement: 0.02, displacement: 0.9}

@@ -22,13 +22,16 @@ def _skeleton_cached(skeleton: str, d_c: float, box, seed: int, params: tuple):
 
 def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: float, box,
                 viscosity: float, pressure_gradient: float, skeleton_params: dict | None = None,
-                solver: str = "auto", direction: int = 2) -> dict:
+                solver: str = "auto", direction: int = 2, tensor: bool = False) -> dict:
     """Permeability of ``skeleton`` with fines at concentration ``C`` for one ``seed``.
 
     The macroscopic gradient is ``-pressure_gradient`` [Pa/m] along axis ``direction`` (default z).
     The seed drives both the skeleton (RND, *_star) and the fines insertion (seed + 1).
+    ``solver``: "auto" uses CG + ICC(3) for the single solve (fastest, kappa to ~1e-7 relative)
+    and the MUMPS factorisation when ``tensor`` is True (three more solves reuse it); see
+    ``micro.pfv_flow.FlowSystem``.
     Returns a dict with kappa [m^2], kappa_over_d2 (along the gradient, mu |q| / |G| / d_c^2),
-    kappa_diag_over_d2 (the three diagonal entries of the tensor, for isotropy checks), porosity
+    kappa_diag_over_d2 (only with ``tensor``: the tensor's diagonal, for isotropy checks), porosity
     (clean minus C), porosity_clean, C (achieved), n_coarse, n_fines, n_cells, n_pores and
     timings {packing, triangulation, geometry, solve} [s].
     Raises ``micro.packing.FinesInsertionError`` when C cannot be reached.
@@ -42,6 +45,8 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
     t1 = time.perf_counter()
     tri = periodic_power_triangulation(pk.centers, pk.radii, pk.box)
     t2 = time.perf_counter()
+    if solver == "auto":
+        solver = "mumps" if tensor else "cg"
     fs = FlowSystem(tri, viscosity, solver=solver)
     t3 = time.perf_counter()
     G = np.zeros(3)
@@ -49,7 +54,9 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
     sol = fs.solve(G)
     kappa = sol.permeability(viscosity)
     t4 = time.perf_counter()
-    diag = np.diag(fs.permeability_tensor()) / d_c**2
+    extra = {}
+    if tensor:
+        extra["kappa_diag_over_d2"] = [float(x) for x in np.diag(fs.permeability_tensor()) / d_c**2]
     return {
         "skeleton": skeleton,
         "seed": int(seed),
@@ -57,7 +64,6 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
         "C": pk.concentration,
         "kappa": kappa,
         "kappa_over_d2": kappa / d_c**2,
-        "kappa_diag_over_d2": [float(x) for x in diag],
         "porosity": pk.porosity,
         "porosity_clean": pk.porosity_clean,
         "n_coarse": pk.n_coarse,
@@ -70,4 +76,6 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
                     "geometry": fs.timings["geometry"] + fs.timings["assembly"],
                     "factorization": fs.timings["factorization"],
                     "solve": fs.timings["factorization"] + (t4 - t3)},
+        "solver": fs.solver,
+        **extra,
     }

@@ -98,11 +98,53 @@ class _Mumps:
         return self.x.getArray().copy()
 
 
+class _PetscCG:
+    """PETSc CG preconditioned by ICC(levels) for an SPD scipy CSR matrix (one solve per call).
+
+    K is a weighted graph Laplacian (an M-matrix), for which incomplete Cholesky exists; ICC(3)
+    minimised setup + solve time on a 34k-sphere packing (measured: 146 iterations to 1e-7)."""
+
+    def __init__(self, a: sp.csr_matrix, PETSc, rtol: float, levels: int = 3):
+        a = a.tocsr()
+        a.sort_indices()
+        self.mat = PETSc.Mat().createAIJ(size=a.shape, csr=(a.indptr.astype(PETSc.IntType),
+                                                           a.indices.astype(PETSc.IntType), a.data),
+                                         comm=PETSc.COMM_SELF)
+        self.mat.setOption(PETSc.Mat.Option.SPD, True)
+        self.mat.assemble()
+        ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+        ksp.setOperators(self.mat)
+        ksp.setType("cg")
+        ksp.setTolerances(rtol=rtol, atol=0.0, max_it=20000)
+        pc = ksp.getPC()
+        pc.setType("icc")
+        pc.setFactorLevels(levels)
+        ksp.setUp()
+        self.ksp = ksp
+        self.x = self.mat.createVecRight()
+        self.b = self.mat.createVecLeft()
+        self.iterations = 0
+
+    def __call__(self, rhs: np.ndarray) -> np.ndarray:
+        if rhs.ndim == 2:
+            return np.column_stack([self(rhs[:, j]) for j in range(rhs.shape[1])])
+        self.b.setArray(rhs)
+        self.x.set(0.0)
+        self.ksp.solve(self.b, self.x)
+        if self.ksp.getConvergedReason() < 0:
+            raise RuntimeError(f"FlowSystem: CG did not converge ({self.ksp.getConvergedReason()})")
+        self.iterations = self.ksp.getIterationNumber()
+        return self.x.getArray().copy()
+
+
 class FlowSystem:
     """Pressure system of one triangulation, factorised once.
 
-    ``solver``: "mumps" (PETSc MUMPS, METIS ordering), "splu" (scipy SuperLU, fine for small
-    systems) or "auto" (mumps if petsc4py imports, else splu).  ``merge_tol``: facets whose
+    ``solver``: "mumps" (PETSc MUMPS LU, METIS ordering: factorised once, cheap re-solves),
+    "cg" (PETSc CG + ICC(3) to relative residual ``cg_rtol``: cheapest for one solve of a large
+    system, about half the time of the factorisation at 34k spheres; kappa to ~1e-7 relative at the
+    default 1e-7; no factorisation to reuse, and the per-pore balance only holds to ~cg_rtol), "splu" (scipy SuperLU, fine for small systems) or "auto"
+    (mumps if petsc4py imports, else splu).  ``merge_tol``: facets whose
     power-centre distance is below merge_tol * (smallest radius of the facet) join their cells
     into one pore (degenerate lattices, very short power-diagram edges); the default 0.03 changes
     kappa by < 1e-4 relative on a 34k-sphere RND packing with fines (measured) and removes the
@@ -113,7 +155,7 @@ class FlowSystem:
 
     def __init__(self, tri: PeriodicTriangulation, viscosity: float,
                  geometry: FacetGeometry | None = None, solver: str = "auto",
-                 merge_tol: float = 0.03):
+                 merge_tol: float = 0.03, cg_rtol: float = 1e-7):
         if viscosity <= 0:
             raise ValueError("FlowSystem: viscosity must be > 0")
         t0 = time.perf_counter()
@@ -158,11 +200,16 @@ class FlowSystem:
             if PETSc is None:
                 raise ValueError("FlowSystem: solver 'mumps' needs petsc4py (dolfinx_solver)")
             self._solve = _Mumps(Kr, PETSc)
+        elif solver == "cg":
+            PETSc = _petsc()
+            if PETSc is None:
+                raise ValueError("FlowSystem: solver 'cg' needs petsc4py (dolfinx_solver)")
+            self._solve = _PetscCG(Kr, PETSc, cg_rtol)
         elif solver == "splu":
             lu = spla.splu(Kr.tocsc(), permc_spec="MMD_AT_PLUS_A")
             self._solve = lu.solve
         else:
-            raise ValueError(f"FlowSystem: solver must be 'auto', 'mumps' or 'splu', got {solver!r}")
+            raise ValueError(f"FlowSystem: solver must be 'auto', 'mumps', 'cg' or 'splu', got {solver!r}")
         self.solver = solver
         t3 = time.perf_counter()
         c3 = time.process_time()

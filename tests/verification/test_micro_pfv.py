@@ -155,8 +155,11 @@ def test_solvers_agree_and_factorisation_is_reused():
     tri = periodic_power_triangulation(p.centers, p.radii, p.box)
     a = FlowSystem(tri, MU, solver="splu")
     b = FlowSystem(tri, MU, solver="mumps")
+    c = FlowSystem(tri, MU, solver="cg", cg_rtol=1e-10)
     G = np.array([0.0, 0.0, -1.0])
     assert b.permeability(G) == pytest.approx(a.permeability(G), rel=1e-9)
+    # CG to a relative residual of 1e-10: kappa agrees far below that tolerance's scale x cond
+    assert c.permeability(G) == pytest.approx(a.permeability(G), rel=1e-7)
     # linearity in G with the same factorisation
     q1 = b.solve(G).q
     q2 = b.solve(2.5 * G).q
@@ -170,6 +173,17 @@ def test_kappa_point_contract():
                     pressure_gradient=1000.0)
     for key in ("kappa_over_d2", "porosity", "porosity_clean", "n_coarse", "n_fines", "timings"):
         assert key in r
+    assert r["solver"] == "cg"
+    # the tensor path (MUMPS) gives the same kappa along z
+    rt = kappa_point("FCC_star", 0.02, 1, d_c=D, d_over_df=8.0, box=2, viscosity=MU,
+                     pressure_gradient=1000.0, tensor=True)
+    assert rt["solver"] == "mumps"
+    assert rt["kappa_over_d2"] == pytest.approx(r["kappa_over_d2"], rel=1e-6)
+    # kappa_over_d2 = mu |q| / |G| includes the small lateral flow of a finite random box, so the
+    # zz entry of the tensor is slightly smaller (|q_z| <= |q|), within 1 % here
+    kzz = rt["kappa_diag_over_d2"][2]
+    assert kzz <= rt["kappa_over_d2"] * (1 + 1e-12)
+    assert kzz == pytest.approx(rt["kappa_over_d2"], rel=0.01)
     assert set(("triangulation", "geometry", "solve")) <= set(r["timings"])
     assert r["n_coarse"] == 32 and r["n_fines"] > 0
     assert r["porosity"] == pytest.approx(r["porosity_clean"] - r["C"])

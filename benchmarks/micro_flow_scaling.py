@@ -4,7 +4,8 @@
 
 Every size runs in a fresh subprocess (clean peak RSS).  Stages: triangulation (periodic power
 triangulation: images + Qhull + selection + neighbours), geometry (facet geometry + matrix
-assembly), factorization (MUMPS LU, METIS), solve (one gradient).  The packing construction is not
+assembly), cg (ICC(3) + CG solve, the single-evaluation path of kappa_point); and the direct path:
+factorization (MUMPS LU, METIS), solve and re-solve (one gradient).  The packing construction is not
 part of a flow evaluation and is reported separately.  Writes docs/micro_flow_scaling.csv,
 docs/micro_flow_scaling.png and docs/micro_flow_performance.md (atomically).
 Anchor (issue 4): YADE 2023, 34.6k spheres, one core: 6 s triangulation + 3 s factor/solve = 9 s.
@@ -74,6 +75,59 @@ def _cgal_compare(tri, cgal_python: str) -> dict:
             "extract": float(t_ext), "qhull": tri.timings["qhull_cpu"]}
 
 
+def _solver_compare(fs) -> list[dict]:
+    """Factorisations and preconditioned CG on the same reduced matrix (anchor case), CPU s."""
+    from micro.pfv_flow import _petsc
+
+    PETSc = _petsc()
+    K = fs.K_reduced.tocsr()
+    K.sort_indices()
+    b = (fs.R @ np.array([0.0, 0.0, -1.0]))[1:]
+    ref = fs._solve(b)
+    out = []
+    cases = [("MUMPS LU (METIS)", "preonly", "lu", {"mat_mumps_icntl_7": 5}),
+             ("MUMPS Cholesky (METIS)", "preonly", "cholesky", {"mat_mumps_icntl_7": 5}),
+             ("CG + GAMG, rtol 1e-6", "cg", "gamg", {"pc_gamg_agg_nsmooths": 1}),
+             ("CG + ICC(1), rtol 1e-6", "cg", "icc", {"pc_factor_levels": 1}),
+             ("CG + ICC(3), rtol 1e-6 (solver='cg')", "cg", "icc", {"pc_factor_levels": 3})]
+    for i, (name, kt, pt, opts) in enumerate(cases):
+        pre = f"cmp{i}_"
+        o = PETSc.Options()
+        for k, v in opts.items():
+            o[pre + k] = v
+        M = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(PETSc.IntType),
+                                                     K.indices.astype(PETSc.IntType), K.data),
+                                  comm=PETSc.COMM_SELF)
+        M.setOption(PETSc.Mat.Option.SPD, True)
+        M.assemble()
+        c0 = time.process_time()
+        ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+        ksp.setOptionsPrefix(pre)
+        ksp.setOperators(M)
+        ksp.setType(kt)
+        pc = ksp.getPC()
+        pc.setType(pt)
+        if kt == "preonly":
+            pc.setFactorSolverType("mumps")
+        else:
+            ksp.setTolerances(rtol=1e-6, max_it=2000)
+        ksp.setFromOptions()
+        ksp.setUp()
+        c1 = time.process_time()
+        x, bb = M.createVecRight(), M.createVecLeft()
+        bb.setArray(b)
+        ksp.solve(bb, x)
+        c2 = time.process_time()
+        flops = pc.getFactorMatrix().getMumpsRinfog(3) if kt == "preonly" else float("nan")
+        xa = x.getArray()
+        out.append({"name": name, "setup": c1 - c0, "solve": c2 - c1,
+                    "iterations": int(ksp.getIterationNumber()), "flops": float(flops),
+                    "error": float(np.abs(xa - ref).max() / np.abs(ref).max())})
+        for k in opts:
+            del o[pre + k]
+    return out
+
+
 def _one(box: float, seed: int, repeats: int, merge_tols: list[float],
          cgal_python: str | None = None) -> dict:
     """Run inside the child process."""
@@ -88,37 +142,57 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float],
     t_pack = time.perf_counter() - t0
     # warm-up of the numba caches on a tiny case (compilation is not part of the cost)
     q = insert_fines(make_skeleton("FCC", D_C, 2, 0), 0.01, D_C / 8, 0)
-    FlowSystem(periodic_power_triangulation(q.centers, q.radii, q.box), MU).solve([0, 0, -1.0])
+    tq = periodic_power_triangulation(q.centers, q.radii, q.box)
+    for sv in ("mumps", "cg"):
+        FlowSystem(tq, MU, solver=sv).solve([0, 0, -1.0])
     best = None
-    tri = fs = sol = sol2 = None
+    tri = fs = sol = None
+    clk = time.process_time
+    G = np.array([0.0, 0.0, -1.0])
     for _ in range(repeats):
-        tri = fs = sol = sol2 = None  # free the previous repeat (peak RSS of one evaluation)
+        tri = fs = sol = None  # free the previous repeat (peak RSS of one evaluation)
         # CPU time of this (single-threaded) process: on an idle core it equals wall time, and
         # unlike wall time it is not inflated by other jobs sharing the machine
-        clk = time.process_time
         w1, t1 = time.perf_counter(), clk()
         tri = periodic_power_triangulation(p.centers, p.radii, p.box)
         t2 = clk()
-        fs = FlowSystem(tri, MU)
+        fs = FlowSystem(tri, MU, solver="cg")  # the kappa_point path (one solve)
         t3 = clk()
-        sol = fs.solve([0.0, 0.0, -1.0])
+        sol = fs.solve(G)
         t4 = clk()
         w4 = time.perf_counter()
-        sol2 = fs.solve([0.0, 0.0, -2.0])  # re-solve with the same factorisation
-        t5 = clk()
         rec = {
             "triangulation": t2 - t1,
             "qhull": tri.timings["qhull_cpu"],
             "geometry": fs.cpu_timings["geometry"] + fs.cpu_timings["assembly"],
-            "factorization": fs.cpu_timings["factorization"],
-            "solve": t4 - t3,
-            "resolve": t5 - t4,
+            "cg": fs.cpu_timings["factorization"] + (t4 - t3),
+            "cg_iterations": int(fs._solve.iterations),
             "total": t4 - t1,
             "wall_total": w4 - w1,
         }
         if best is None or rec["total"] < best["total"]:
             best = rec
+    k_cg = sol.permeability(MU)
+    fs = sol = None
+    # direct path: MUMPS factorisation, reused by every further solve (coupled DEM-PFV)
+    c0 = clk()
+    fd = FlowSystem(tri, MU, solver="mumps")
+    c1 = clk()
+    sd = fd.solve(G)
+    c2 = clk()
+    fd.solve(2.0 * G)
+    c3 = clk()
+    best.update({"factorization": fd.cpu_timings["factorization"], "solve": c2 - c1,
+                 "resolve": c3 - c2,
+                 "total_direct": best["triangulation"] + (fd.cpu_timings["geometry"]
+                                                          + fd.cpu_timings["assembly"]
+                                                          + fd.cpu_timings["factorization"])
+                 + (c2 - c1)})
+    k_direct = sd.permeability(MU)
+    fs, sol, sol2 = fd, sd, sd
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+    best["kappa_cg_error"] = abs(k_cg / k_direct - 1.0)
+    del c0
     knob = []
     for mt in merge_tols:
         ta = time.perf_counter()
@@ -127,10 +201,11 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float],
         knob.append({"merge_tol": mt, "n_pores": f2.n_pores, "kappa_over_d2": k / D_C**2,
                      "factorization": f2.cpu_timings["factorization"], "build": time.perf_counter() - ta})
     cg = _cgal_compare(tri, cgal_python) if cgal_python else None
-    return {"cgal": cg, "box_over_d": box, "n_spheres": p.n, "n_coarse": p.n_coarse, "n_fines": p.n_fines,
+    solvers = _solver_compare(fs) if merge_tols else []
+    return {"cgal": cg, "solvers": solvers, "box_over_d": box, "n_spheres": p.n, "n_coarse": p.n_coarse, "n_fines": p.n_fines,
             "n_cells": tri.n_cells, "n_pores": fs.n_pores, "n_images": tri.n_images,
             "kappa_over_d2": sol.permeability(MU) / D_C**2, "porosity": p.porosity,
-            "linear_check": float(abs(sol2.q[2] / sol.q[2] - 2.0)), "packing": t_pack,
+            "packing": t_pack,
             "peak_rss_mib": rss, **best, "knob": knob}
 
 
@@ -189,7 +264,8 @@ def main(argv=None):
         rows.append(r)
         wall = time.perf_counter() - t0
         print(f"N={r['n_spheres']:7d} tri {r['triangulation']:.2f}s geom {r['geometry']:.2f}s "
-              f"fact {r['factorization']:.2f}s solve {r['solve']:.2f}s total {r['total']:.2f}s "
+              f"cg {r['cg']:.2f}s total {r['total']:.2f}s | fact {r['factorization']:.2f}s "
+              f"direct {r['total_direct']:.2f}s "
               f"rss {r['peak_rss_mib']:.0f} MiB (wall {wall:.0f}s)", flush=True)
         if wall > a.time_cap:
             print(f"stopping: one size took {wall:.0f}s > --time-cap")
@@ -201,8 +277,9 @@ def main(argv=None):
 def write_docs(rows):
     DOCS.mkdir(exist_ok=True)
     keys = ["n_spheres", "n_coarse", "n_fines", "n_cells", "n_pores", "n_images", "triangulation",
-            "qhull", "geometry", "factorization", "solve", "resolve", "total", "peak_rss_mib",
-            "wall_total", "packing", "kappa_over_d2", "porosity"]
+            "qhull", "geometry", "cg", "cg_iterations", "total", "factorization", "solve",
+            "resolve", "total_direct", "peak_rss_mib", "wall_total", "packing", "kappa_over_d2",
+            "kappa_cg_error", "porosity"]
     fd, tmp = tempfile.mkstemp(dir=DOCS, prefix="micro_flow_scaling.csv", suffix=".tmp")
     with os.fdopen(fd, "w", newline="") as f:
         w = csv.writer(f)
@@ -211,7 +288,7 @@ def write_docs(rows):
             w.writerow([r[k] for k in keys])
     os.replace(tmp, DOCS / "micro_flow_scaling.csv")
     n = [r["n_spheres"] for r in rows]
-    stages = ["triangulation", "geometry", "factorization", "solve", "total"]
+    stages = ["triangulation", "geometry", "cg", "total", "factorization", "total_direct"]
     expo = {s: _fit(n, [r[s] for r in rows]) for s in stages}
     expo["peak_rss_mib"] = _fit(n, [r["peak_rss_mib"] for r in rows])
     try:
@@ -245,24 +322,28 @@ def write_docs(rows):
          "time on an idle core, and not inflated by the other jobs sharing this 2-core machine); "
          "the wall time of the whole evaluation is in the CSV (`wall_total`).",
          "",
-         "One flow evaluation = periodic power triangulation + facet geometry and matrix assembly + "
-         "sparse factorisation (MUMPS LU, METIS ordering, through PETSc) + one solve, on one core "
-         "(OMP_NUM_THREADS=1). Packings: RND skeleton (d_c = 5 mm) with fines d_f = d_c/8 at C = "
-         f"{C_FINES}; best of 2 runs for N <= 35k. Peak RSS is that of a fresh process per size "
-         "(includes the Python/PETSc baseline, ~150-250 MiB), taken after the "
-         "flow evaluation and before the extra merge-knob runs.",
+         "One flow evaluation (what `micro.flow_point.kappa_point` does) = periodic power "
+         "triangulation + facet geometry and matrix assembly + one pressure solve by CG with an "
+         "ICC(3) preconditioner (PETSc, relative residual 1e-6). The direct path (MUMPS LU, METIS "
+         "ordering) is timed on the same triangulation: its factorisation is what the coupled "
+         "DEM-PFV reuses for every time step (re-solve column). One core (OMP_NUM_THREADS=1). "
+         f"Packings: RND skeleton (d_c = 5 mm) with fines d_f = d_c/8 at C = {C_FINES}; best of 2 "
+         "runs for N <= 35k. Peak RSS: fresh process per size (includes the Python/PETSc baseline, "
+         "~150-250 MiB), after both paths and before the extra anchor experiments.",
          f"Machine load average during the run: {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
          "(2 cores shared with other jobs: absolute times are upper bounds, and single CPU-time "
          "measurements scatter by about +-20 %, e.g. the factorization column of the merge-knob "
          "table).", "",
-         "| N spheres | cells | pores | triangulation [s] (of which Qhull) | geometry [s] | factorization [s] | "
-         "solve [s] | re-solve [s] | total [s] | peak RSS [MiB] | kappa/d^2 |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "| N spheres | cells | pores | triangulation [s] (of which Qhull) | geometry [s] | "
+         "CG solve [s] (iterations) | **total [s]** | MUMPS factorization [s] | re-solve [s] | "
+         "total direct [s] | peak RSS [MiB] | kappa/d^2 | kappa CG vs direct |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         L.append(f"| {r['n_spheres']} | {r['n_cells']} | {r['n_pores']} | {r['triangulation']:.2f} "
-                 f"({r['qhull']:.2f}) | {r['geometry']:.2f} | {r['factorization']:.2f} | "
-                 f"{r['solve']:.2f} | {r['resolve']:.3f} | {r['total']:.2f} | "
-                 f"{r['peak_rss_mib']:.0f} | {r['kappa_over_d2']:.4g} |")
+                 f"({r['qhull']:.2f}) | {r['geometry']:.2f} | {r['cg']:.2f} ({r['cg_iterations']}) "
+                 f"| **{r['total']:.2f}** | {r['factorization']:.2f} | {r['resolve']:.3f} | "
+                 f"{r['total_direct']:.2f} | {r['peak_rss_mib']:.0f} | {r['kappa_over_d2']:.4g} | "
+                 f"{r['kappa_cg_error']:.1e} |")
     L += ["", "Fitted scaling exponents t ~ N^p (least squares in log-log, N >= 3000):", "",
           "| stage | p |", "|---|---|"]
     for k, v in expo.items():
@@ -271,15 +352,25 @@ def write_docs(rows):
         L += ["", f"## Anchor: N = {anchor['n_spheres']} (YADE 2023: 9 s = 6 s triangulation + 3 s "
               "factor/solve; target < 3 s)", "",
               f"- triangulation {anchor['triangulation']:.2f} s (Qhull {anchor['qhull']:.2f} s), "
-              f"geometry + assembly {anchor['geometry']:.2f} s, factorization "
-              f"{anchor['factorization']:.2f} s, total {anchor['total']:.2f} s "
-              f"({'meets' if anchor['total'] < 3.0 else 'misses'} the 3 s target; "
-              f"{9.0 / anchor['total']:.1f}x faster than YADE).",
-              f"- a re-solve with the same factorisation (new gradient or dV/dt, as in the coupled "
-              f"DEM-PFV) costs {anchor['resolve']:.3f} s.",
-              "- the factorisation dominates; iterative alternatives measured on the same matrix "
-              "(PETSc CG + GAMG, CG + ICC(0/1), rtol 1e-6) needed 75-600 iterations and were slower "
-              "than the direct solve, because conductances span > 6 decades."]
+              f"geometry + assembly {anchor['geometry']:.2f} s, CG + ICC(3) {anchor['cg']:.2f} s: "
+              f"total {anchor['total']:.2f} s ({'meets' if anchor['total'] < 3.0 else 'misses'} the "
+              f"3 s target; {9.0 / anchor['total']:.1f}x faster than YADE).",
+              f"- direct path: MUMPS factorization {anchor['factorization']:.2f} s, total "
+              f"{anchor['total_direct']:.2f} s; a re-solve with the factorisation (new gradient or "
+              f"dV/dt, as in the coupled DEM-PFV) then costs {anchor['resolve']:.3f} s.",
+              "- linear solver choice: see the table below."]
+        if anchor.get("solvers"):
+            L += ["", "### Linear solvers on the anchor matrix (same run, CPU s)", "",
+                  "| solver | setup | solve | iterations | factor flops | max error vs default |",
+                  "|---|---|---|---|---|---|"]
+            for r in anchor["solvers"]:
+                L.append(f"| {r['name']} | {r['setup']:.2f} | {r['solve']:.2f} | {r['iterations']} "
+                         f"| {r['flops']:.3g} | {r['error']:.1e} |")
+            L += ["", "MUMPS' sequential Cholesky needs half the flops of LU but runs at a lower "
+                  "rate, so LU is the direct default. The Krylov solvers need many iterations "
+                  "because the conductances span more than six decades (fines vs coarse facets, "
+                  "short power-diagram edges); ICC with 3 levels of fill (the default of "
+                  "`solver='cg'`) needs ~130 and is the cheapest single solve."]
         cg = anchor.get("cgal")
         if cg and "error" not in cg:
             L += ["", "### CGAL side by side (same image points, CPU s)", "",

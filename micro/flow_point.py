@@ -27,7 +27,7 @@ def kappa_point(skeleton: str, C: float, seed: int, *, d_c: float, d_over_df: fl
 
     The macroscopic gradient is ``-pressure_gradient`` [Pa/m] along axis ``direction`` (default z).
     The seed drives both the skeleton (RND, *_star) and the fines insertion (seed + 1).
-    ``solver``: "auto" uses CG + ICC(3) for the single solve (fastest, kappa to ~1e-7 relative)
+    ``solver``: "auto" uses CG + ICC(3) for the single solve (fastest, kappa to ~2e-7 relative)
     and the MUMPS factorisation when ``tensor`` is True (three more solves reuse it); see
     ``micro.pfv_flow.FlowSystem``.
     Returns a dict with kappa [m^2], kappa_over_d2 (along the gradient, mu |q| / |G| / d_c^2),

@@ -102,7 +102,7 @@ class _PetscCG:
     """PETSc CG preconditioned by ICC(levels) for an SPD scipy CSR matrix (one solve per call).
 
     K is a weighted graph Laplacian (an M-matrix), for which incomplete Cholesky exists; ICC(3)
-    minimised setup + solve time on a 34k-sphere packing (measured: 146 iterations to 1e-7)."""
+    minimised setup + solve time on a 34k-sphere packing (measured: 133 iterations to 1e-6)."""
 
     def __init__(self, a: sp.csr_matrix, PETSc, rtol: float, levels: int = 3):
         a = a.tocsr()
@@ -142,8 +142,9 @@ class FlowSystem:
 
     ``solver``: "mumps" (PETSc MUMPS LU, METIS ordering: factorised once, cheap re-solves),
     "cg" (PETSc CG + ICC(3) to relative residual ``cg_rtol``: cheapest for one solve of a large
-    system, about half the time of the factorisation at 34k spheres; kappa to ~1e-7 relative at the
-    default 1e-7; no factorisation to reuse, and the per-pore balance only holds to ~cg_rtol), "splu" (scipy SuperLU, fine for small systems) or "auto"
+    system, about half the time of the factorisation at 34k spheres; kappa to ~2e-7 relative at the
+    default 1e-6 (measured at 34k spheres); no factorisation to reuse, and the per-pore balance
+    only holds to ~cg_rtol), "splu" (scipy SuperLU, fine for small systems) or "auto"
     (mumps if petsc4py imports, else splu).  ``merge_tol``: facets whose
     power-centre distance is below merge_tol * (smallest radius of the facet) join their cells
     into one pore (degenerate lattices, very short power-diagram edges); the default 0.03 changes
@@ -155,7 +156,7 @@ class FlowSystem:
 
     def __init__(self, tri: PeriodicTriangulation, viscosity: float,
                  geometry: FacetGeometry | None = None, solver: str = "auto",
-                 merge_tol: float = 0.03, cg_rtol: float = 1e-7):
+                 merge_tol: float = 0.03, cg_rtol: float = 1e-6):
         if viscosity <= 0:
             raise ValueError("FlowSystem: viscosity must be > 0")
         t0 = time.perf_counter()

@@ -414,7 +414,7 @@ def _neighbors(tets, shifts):
     k2 = np.empty(4 * m, dtype=np.int64)
     ktr = np.empty((4 * m, 3), dtype=np.int64)
     _facet_keys(tets, shifts, k1, k2, ktr)
-    order = np.argsort(k1, kind="stable")
+    order = np.argsort(k1)  # runs of equal k1 are sorted by k2 in _match
     nbr = -np.ones(4 * m, dtype=np.int64)
     nsh = np.zeros((4 * m, 3), dtype=np.int64)
     bad = _match(order, k1, k2, ktr, nbr, nsh)

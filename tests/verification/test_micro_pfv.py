@@ -178,7 +178,8 @@ def test_kappa_point_contract():
     rt = kappa_point("FCC_star", 0.02, 1, d_c=D, d_over_df=8.0, box=2, viscosity=MU,
                      pressure_gradient=1000.0, tensor=True)
     assert rt["solver"] == "mumps"
-    assert rt["kappa_over_d2"] == pytest.approx(r["kappa_over_d2"], rel=1e-6)
+    # CG stops at a relative residual of 1e-6 (kappa measured to ~2e-7 at 34k spheres)
+    assert rt["kappa_over_d2"] == pytest.approx(r["kappa_over_d2"], rel=1e-5)
     # kappa_over_d2 = mu |q| / |G| includes the small lateral flow of a finite random box, so the
     # zz entry of the tensor is slightly smaller (|q_z| <= |q|), within 1 % here
     kzz = rt["kappa_diag_over_d2"][2]

@@ -87,7 +87,7 @@ class Simulation:
                     raise
                 raise ConfigError(case.file, "constitutive", str(exc)) from None
             fields = make_fields(case, domain, mats)
-        summary.warnings.extend(mats.counters.notes)
+        summary.warnings.extend(dict.fromkeys(mats.counters.notes))  # one line per distinct remark
         return cls(case, domain, mats, fields, summary, quiet)
 
     # ---- helpers ---------------------------------------------------------------------------------------------

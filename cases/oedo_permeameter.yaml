@@ -6,15 +6,21 @@
 # volume: a loose gravel skeleton (porosity Phi0 = 0.65) holding C = 0.35 of sand leaves a mixture porosity of
 # 0.30, the value measured for such mixtures. The bed is a dense gravel packing (Phi0 = 0.38) free of sand.
 #
-# PROVISIONAL laws: explicit Kozeny-Carman / constant laws until the micro tables are wired in (issue 6):
-# kappa0 = d^2 Phi0^3 / (180 (1 - Phi0)^2) (Kozeny-Carman, constant 180) with d = 3.309e-3 m; tortuosity
-# T = a sqrt(C) above C0 with a = 5, C0 = 0.04 (T0 = a sqrt(C0) = 1, continuous); lambda, delta, l_f, l_t of the
-# order the seed's Fig. 3 reports for random packings (lambda ~ 0.6, delta ~ d, no trapping in the bed).
+# Laws: from the default micro tables (tables/default.h5, skeleton RND, lengths scaled by the gravel D50):
+# constitutive.source: table. The ring's loose skeleton (Phi0 = 0.65) and its C = 0.35 lie outside what the
+# micro boxes can pack (RND: Phi0 ~ 0.37, C <= 0.065): kappa extrapolates the table's Kozeny-Carman fit
+# (outside_table: fit, kappa0 rescaled to Phi0 = 0.65 by the Carman form) and the transport laws are clamped at
+# the table's largest C; both are counted in summary.json warnings.
+# The explicit laws below are the earlier provisional set (Kozeny-Carman constant 180 with d = 3.309e-3 m,
+# T = a sqrt(C) above C0, seed-like lambda, delta, l_f, l_t): `constitutive.source: explicit` runs them.
 name: oedo-permeameter
 geometry: {kind: oedo_permeameter, axisymmetric: true, mesh_size: 0.008, ring_refinement: 0.5,
            tube_diameter: 0.279, bucket_diameter: 0.209, bed_height: 0.200, ring_height: 0.150}
+constitutive: {table: ../tables/default.h5, source: table, outside_table: fit}
 materials:
   bed:
+    skeleton: RND
+    grain_diameter: 3.309e-3
     porosity: 0.38
     C_free: 0.0
     C_trapped: 0.0
@@ -25,6 +31,8 @@ materials:
       l_f:    {constant: .inf}
       l_t:    {constant: 1.0e-2}
   ring:
+    skeleton: RND
+    grain_diameter: 3.309e-3
     porosity: 0.65
     C_free: 0.0
     C_trapped: 0.35

@@ -66,7 +66,8 @@ import numpy as np
 
 from micro.statistics import TrajectoryStats, combine_seeds
 from micro.sweep_config import LATTICES, SweepConfig, SweepConfigError, load_sweep_config
-from micro.tables import SkeletonTable, _default_mode, fit_kozeny_carman, write_tables
+from macro.atomic import default_mode as _default_mode
+from micro.tables import SkeletonTable, fit_kozeny_carman, write_tables
 
 PointFunction = Callable[[str, float, int, SweepConfig], dict]
 

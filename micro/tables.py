@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import tempfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Mapping
 
 import h5py
 import numpy as np
+
+from macro.atomic import write_atomic
 
 SCHEMA = "fines-tables/1"
 CARMAN_SHAPE_FACTOR = 2.5
@@ -185,9 +186,8 @@ def write_tables(path: str | os.PathLike, tables: Mapping[str, SkeletonTable], s
     path.parent.mkdir(parents=True, exist_ok=True)
     if created is None:
         created = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as f:
             f.attrs["schema"] = SCHEMA
             f.attrs["created"] = created
@@ -216,20 +216,9 @@ def write_tables(path: str | os.PathLike, tables: Mapping[str, SkeletonTable], s
                 for ds in sorted(t.extras):
                     d = g.create_dataset(ds, data=t.extras[ds])
                     d.attrs["units"] = t.extras_units.get(ds, "1")
-        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    write_atomic(path, write)
     return path
-
-
-def _default_mode() -> int:
-    """0666 minus the process umask (the mode a plain open() would give)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 @dataclass(frozen=True)

@@ -13,23 +13,31 @@ Estimators (all lengths and times in SI, or any consistent units):
   tau_f tau_t / (tau_f + tau_t)).  Standard error: bootstrap over fines (each fine's whole trajectory
   is one block, so time correlations are kept), seeded, hence deterministic.
 * lambda = v_p / v_w and delta = D / |v_w| with v_w = q / Phi from the flow solution, treated as exact.
-* trapped / free: at each sample the speed over a centred window, |x(t+w/2) - x(t-w/2)| / w, is
-  compared with a threshold (both are parameters).  Choose the window so that the free displacement
-  beats the dispersive noise, |v| w >> sqrt(2 D w) (w >> 2 delta / lambda^2 / |v_w| roughly), and
-  the threshold at a fraction of the free speed; periods shorter than ~w/2 are not resolved.
-* durations: counted over the same fit window as v_p and D (the classification itself uses the
-  whole record).  A transition between consecutive samples is placed at their mid-time.  Rates are the
-  exponential maximum-likelihood estimates with right-censoring: rate = (number of exits from the
-  state) / (total time spent in the state).  The period cut by the end of the record contributes its
-  exposure but no event (censored); the period cut by the start is used in the same way (valid for
-  exponential, memoryless, lifetimes).  se(tau) = tau / sqrt(n_events).
-* goodness of fit: Kolmogorov-Smirnov statistic of the uncensored (interior) periods against the
-  fitted exponential, with the asymptotic p-value.  The rate is estimated from the same data, so the
-  p-value is conservative (Lilliefors); interior periods are slightly biased toward short ones when
-  tau is not small against the record length.
-* tau_f = 1 / rate(free -> trapped), tau_t = 1 / rate(trapped -> free), l_f = tau_f |v_p|,
-  l_t = tau_t |v_p|.  No trapping event over a positive free exposure gives tau_f = l_f = inf (never a
-  number made from noise), with se nan; no trapped time at all gives tau_t = l_t = nan (not measurable).
+* trapped / free: a fine is at rest over a window of duration w when it never gets farther than
+  threshold x w from where it was at the window's start; every sample of an at-rest window is
+  trapped (union of windows, so a clean stop keeps its whole length instead of losing ~w).  Choose w
+  so that a free fine leaves the radius, |v| w >> threshold w and sqrt(2 D w) >> threshold w, and
+  the threshold at a small fraction of the free speed.
+* resolution: a stop is marked when it holds n_w + 1 samples (n_w = w / dt); its continuous
+  equivalent is L = (n_w + 1/2) dt.  Shorter stops stay inside the free periods.
+* counting: over the same fit window as v_p and D (the classification itself uses the whole
+  record; the initial transient is not a stationary trapping process).  Transitions sit at
+  mid-interval.  Trapping rate: resolved free -> trapped transitions / time not in a resolved stop
+  (censored exponential MLE; memoryless, so cutting the record at t_fit is valid).  Trapped
+  lifetime: from the stops whose start is observed (selection by start time, unbiased), by the
+  left-truncated, right-censored exponential MLE tau_t = sum(length - L) / (number released).
+* short-stop correction: with exponential stops, a fraction p = exp(-L / tau_t) is resolved; the
+  others (mean tau_t - L p / (1 - p)) are counted as free time.  The two-state lifetime tau_f is
+  corrected for them (see `_lifetimes`); tau_f_resolved (free time per resolved stop) and p_resolved
+  are reported too.  For tau_t >> L the correction vanishes.  It is not applied when p_resolved <
+  0.05 or fewer than 10 stops were released (then tau_f = tau_f_resolved): a few marginal stops of
+  slow fines must not be extrapolated into a trapping process; shorten the window to resolve it.  se(tau) = tau / sqrt(n_events) (+ the tau_t error through p).
+* goodness of fit: Kolmogorov-Smirnov statistic of the released stops (length - L) against the
+  fitted exponential, and of the interior free periods against Exp(tau_f_resolved), with the
+  asymptotic p-value (conservative: the rate comes from the same data, Lilliefors).
+* l_f = tau_f |v_p|, l_t = tau_t |v_p|.  No resolved stop over a positive free exposure gives
+  tau_f = l_f = inf (never a number made from noise), with se nan; no stop with an observed start
+  gives tau_t = l_t = nan (not measurable).
 """
 from __future__ import annotations
 
@@ -112,59 +120,111 @@ def dispersion_coefficient(times, xi, fit_start_fraction: float = 0.2, n_bootstr
     return D, float(np.std(Db, ddof=1))
 
 
+def window_samples(times, window: float) -> int:
+    """Number of sample intervals in a detection window (at least 1)."""
+    return max(1, int(round(window / _uniform_dt(times))))
+
+
 def classify_trapped(times, positions, speed_threshold: float, window: float) -> np.ndarray:
-    """Boolean (T, F): speed over a centred window of duration `window` below `speed_threshold`."""
+    """Boolean (T, F): the fine belongs to a window of duration `window` over which it never got
+    farther than `speed_threshold * window` from where it was at the window's start.
+
+    Every sample of such an at-rest window is trapped (the union of the windows, a dilation): a
+    clean stop is marked over its whole length instead of being shortened by the window, and a
+    stop is resolved when it holds at least n_w + 1 samples (n_w = window / dt).
+    """
     dt = _uniform_dt(times)
     if speed_threshold <= 0 or window <= 0:
         raise ValueError("speed_threshold and window must be > 0")
     x = np.asarray(positions, dtype=float)
     T = x.shape[0]
-    h = max(1, int(round(window / (2.0 * dt))))
-    if 2 * h >= T:
+    n_w = window_samples(times, window)
+    if n_w >= T - 1:
         raise ValueError(f"trap detection window {window:g} is not shorter than the record "
                          f"{(T - 1) * dt:g}")
-    i = np.arange(T)
-    j0, j1 = np.maximum(i - h, 0), np.minimum(i + h, T - 1)
-    disp = np.linalg.norm(x[j1] - x[j0], axis=2)
-    speed = disp / ((j1 - j0) * dt)[:, None]
-    return speed < speed_threshold
+    radius2 = (speed_threshold * n_w * dt) ** 2
+    S = T - n_w  # window starts 0 .. S-1
+    at_rest = np.ones((S,) + x.shape[1:2], dtype=bool)
+    for k in range(1, n_w + 1):
+        d = x[k:S + k] - x[:S]
+        at_rest &= np.einsum("tfi,tfi->tf", d, d) < radius2
+    trapped = np.zeros(x.shape[:2], dtype=bool)
+    for k in range(n_w + 1):
+        trapped[k:S + k] |= at_rest
+    return trapped
+
+
+def detection_resolution(times, window: float) -> float:
+    """Shortest resolved stop, continuous equivalent: L = (n_w + 1/2) dt.
+
+    A stop is marked when it holds n_w + 1 samples; its marked length is (number of samples) dt.
+    For an exponential stop that is marked, (marked length - L) has the stop's mean lifetime
+    (memorylessness after the (n_w+1)-th sample, plus dt/2 for the discretisation), and a stop is
+    marked with probability ~exp(-L / tau_t).
+    """
+    return (window_samples(times, window) + 0.5) * _uniform_dt(times)
 
 
 @dataclass(frozen=True)
 class TrapPeriods:
-    """Free/trapped periods pooled over fines (durations in time units)."""
+    """Free/trapped periods pooled over fines (durations in time units).
+
+    Trapped lifetimes use only the periods whose start is observed (a selection by start time,
+    which does not bias durations): ``trapped_excess`` sums (length - resolution) over them, up to
+    their release or the end of the record (right-censored), and ``n_release_events`` counts
+    their releases.
+    """
 
     n_trap_events: int          # free -> trapped transitions
-    n_release_events: int       # trapped -> free transitions
-    free_exposure: float        # total time spent free
-    trapped_exposure: float     # total time spent trapped
+    n_release_events: int       # releases of periods whose start is observed
+    free_exposure: float        # total time spent free (not in a resolved stop)
+    trapped_exposure: float     # total time spent trapped (occupancy)
+    trapped_excess: float       # sum of (length - resolution) of the periods with observed start
+    resolution: float           # L, shortest resolved stop (continuous equivalent)
     free_durations: np.ndarray  # uncensored (interior) free periods
-    trapped_durations: np.ndarray
+    trapped_durations: np.ndarray  # released periods with observed start: length - resolution
 
 
-def trapping_periods(times, trapped: np.ndarray) -> TrapPeriods:
-    """Events, exposures and interior durations from a (T, F) trapped/free classification."""
+def trapping_periods(times, trapped: np.ndarray, resolution: float = 0.0) -> TrapPeriods:
+    """Events, exposures and durations from a (T, F) trapped/free classification.
+
+    Transitions sit at mid-interval: a period of n samples lasts n dt (the end samples of the
+    record weigh dt/2).  ``resolution``: L of `detection_resolution` (0 for a classification that
+    resolves every stop).
+    """
     dt = _uniform_dt(times)
     s = np.asarray(trapped, dtype=bool)
     T, F = s.shape
-    # each sample carries dt, the two end samples dt/2 (transitions sit at mid-interval)
     w = np.full(T, dt)
     w[0] = w[-1] = 0.5 * dt
     trapped_exp = float(np.sum(w[:, None] * s))
     free_exp = float(np.sum(w[:, None] * ~s))
     ch = s[1:] != s[:-1]
     n_trap = int(np.sum(ch & s[1:]))
-    n_rel = int(np.sum(ch & ~s[1:]))
+    n_rel, excess = 0, 0.0
     fd, td = [], []
     for f in range(F):
         k = np.flatnonzero(ch[:, f])  # transition between samples k and k+1
+        if k.size == 0:
+            continue
+        starts = k[s[k + 1, f]] + 1   # first trapped sample of each period with observed start
+        ends = k[~s[k + 1, f]]        # last trapped sample of each released period
+        for a in starts:
+            later = ends[ends >= a]
+            if later.size:
+                length = (later[0] - a + 1) * dt
+                n_rel += 1
+                td.append(length - resolution)
+            else:  # censored by the end of the record (the last sample weighs dt/2)
+                length = (T - a - 0.5) * dt
+            excess += max(length - resolution, 0.0)
         if k.size >= 2:
-            lengths = np.diff(k) * dt  # interior periods start at k[i]+1 and end at k[i+1]
-            first_state = s[k[:-1] + 1, f]
-            td.append(lengths[first_state])
-            fd.append(lengths[~first_state])
+            lengths = np.diff(k) * dt
+            first_free = ~s[k[:-1] + 1, f]
+            fd.append(lengths[first_free])
     cat = lambda a: np.concatenate(a) if a else np.zeros(0)  # noqa: E731
-    return TrapPeriods(n_trap, n_rel, free_exp, trapped_exp, cat(fd), cat(td))
+    return TrapPeriods(n_trap, n_rel, free_exp, trapped_exp, excess, float(resolution), cat(fd),
+                       np.asarray(td, dtype=float))
 
 
 def exponential_rate_mle(n_events: int, exposure: float) -> tuple[float, float]:
@@ -187,15 +247,27 @@ def _kolmogorov_q(lam: float) -> float:
     return float(min(1.0, max(0.0, 2.0 * s)))
 
 
-def ks_exponential(durations, mean: float) -> tuple[float, float]:
-    """KS statistic and asymptotic p-value of durations against Exp(mean); (nan, nan) if < 5 values."""
+def ks_exponential(durations, mean: float, spacing: float = 0.0) -> tuple[float, float]:
+    """KS statistic and asymptotic p-value of durations against Exp(mean); (nan, nan) if < 5 values.
+
+    ``spacing`` h > 0: the durations are sampled on a lattice (each stands for a continuous
+    duration within +-h/2); the empirical CDF is compared at its jumps with F(v +- h/2), which
+    does not flag the ties of the lattice (a discrete KS is conservative: p-values too large).
+    """
     d = np.sort(np.asarray(durations, dtype=float))
     n = d.size
     if n < 5 or not np.isfinite(mean) or mean <= 0:
         return np.nan, np.nan
-    cdf = 1.0 - np.exp(-d / mean)
-    i = np.arange(1, n + 1)
-    D = float(max(np.max(i / n - cdf), np.max(cdf - (i - 1) / n)))
+    h = 0.5 * float(spacing)
+    F = lambda v: 1.0 - np.exp(-np.maximum(v, 0.0) / mean)  # noqa: E731
+    if h > 0:
+        v, first = np.unique(d, return_index=True)
+        last = np.r_[first[1:], n]  # ECDF just after v is last/n, just before it first/n
+        D = float(max(np.max(np.abs(last / n - F(v + h))), np.max(np.abs(first / n - F(v - h)))))
+    else:
+        cdf = F(d)
+        i = np.arange(1, n + 1)
+        D = float(max(np.max(i / n - cdf), np.max(cdf - (i - 1) / n)))
     sn = np.sqrt(n)
     return D, _kolmogorov_q((sn + 0.12 + 0.11 / sn) * D)
 
@@ -237,6 +309,11 @@ class TrajectoryStats:
     n_seeds: int = 1
     speed_threshold: float = np.nan  # trapped-state detection actually used
     window: float = np.nan
+    trapped_excess: float = np.nan   # sum of (stop length - resolution), stops with observed start
+    resolution: float = np.nan       # L: shortest resolved stop (continuous equivalent)
+    tau_f_resolved: float = np.nan   # free time per resolved stop (before the short-stop correction)
+    p_resolved: float = np.nan       # fraction of stops resolved, exp(-L / tau_t) (model)
+    sample_interval: float = np.nan  # dt of the trajectory samples
     free_durations: tuple = field(default=(), repr=False)
     trapped_durations: tuple = field(default=(), repr=False)
 
@@ -265,65 +342,138 @@ def _length(tau: float, tau_se: float, v: float, v_se: float) -> tuple[float, fl
     return l, l * rel
 
 
-def _trap_summary(n_trap, n_rel, free_exp, trap_exp, fd, td, v_p, v_p_se) -> dict:
-    kf, kf_se = exponential_rate_mle(n_trap, free_exp)
-    kt, kt_se = exponential_rate_mle(n_rel, trap_exp)
-    # tau = 1/rate; rate 0 over positive exposure -> inf (never observed); se(tau) = tau/sqrt(n)
-    tau_f = (np.inf if kf == 0 else 1.0 / kf) if np.isfinite(kf) else np.nan
-    tau_t = (np.inf if kt == 0 else 1.0 / kt) if np.isfinite(kt) else np.nan
-    tau_f_se = tau_f / np.sqrt(n_trap) if n_trap > 0 and np.isfinite(tau_f) else np.nan
-    tau_t_se = tau_t / np.sqrt(n_rel) if n_rel > 0 and np.isfinite(tau_t) else np.nan
+# the short-stop correction multiplies the event rate by ~1/p_resolved; it is applied only when the
+# resolved stops are a measured trapping process: p_resolved >= 0.05 (tau_t >= L / 3) and >= 10 releases
+# (tau_t, hence p, known to ~30 %).  Otherwise a few marginal stops of slow fines (tau_t << L) would be
+# extrapolated into a large population of invisible short stops, i.e. a filtration length made from noise.
+CORRECTION_MIN_RESOLVED = 0.05
+CORRECTION_MIN_RELEASES = 10
+
+
+def _lifetimes(n_trap, free_exp, L, n_rel: int, excess: float) -> tuple[float, float, float, float, float, float]:
+    """Two-state exponential lifetimes from resolved stops, pooled over runs.
+
+    n_trap, free_exp, L: per-run sequences (resolved trapping events, time not in a resolved stop,
+    resolution); n_rel, excess: pooled releases and sum of (length - L) of stops with observed start.
+    tau_t = excess / n_rel (left-truncated, right-censored exponential MLE).  A stop is resolved
+    with probability p_j = exp(-L_j / tau_t); the unresolved (short) ones are inside the free time.
+    With the mean short stop s_j = tau_t - L_j p_j / (1 - p_j), the underlying free lifetime is
+    tau_f = sum_j (free_j - n_j (1 - p_j) s_j / p_j) / sum_j (n_j / p_j), which tends to
+    free / n when tau_t >> L (applied under the CORRECTION_* conditions, else tau_f = free / n).  Returns tau_f, se, tau_t, se, tau_f_resolved (= free / n), and
+    p_resolved (the fraction of stops resolved).
+    """
+    n = np.asarray(n_trap, dtype=float)
+    fr = np.asarray(free_exp, dtype=float)
+    L = np.asarray(L, dtype=float)
+    N, FR = float(n.sum()), float(fr.sum())
+    nan = np.nan
+    if FR <= 0:
+        return nan, nan, nan, nan, nan, nan
+    if N == 0:  # no resolved stop over a positive free exposure: no trapping
+        return np.inf, nan, nan, nan, np.inf, nan
+    tau_f_res = FR / N
+    if n_rel > 0:
+        tau_t = excess / n_rel
+        tau_t_se = tau_t / np.sqrt(n_rel)
+    else:  # stops never released: permanent trapping within the record
+        return tau_f_res, tau_f_res / np.sqrt(N), (np.inf if excess > 0 else nan), nan, tau_f_res, 1.0
+
+    def tau_f_of(tt: float) -> tuple[float, float]:
+        if tt <= 0:
+            return nan, 0.0
+        pj = np.exp(-L / tt)
+        if np.any(pj <= 0):
+            return nan, 0.0
+        short = np.where(pj < 1, tt - L * pj / np.where(pj < 1, 1 - pj, 1), 0.0)
+        events = float(np.sum(n / pj))
+        return float(np.sum(fr - n * (1 - pj) * short / pj)) / events, N / events
+
+    tau_f, p_res = tau_f_of(tau_t)
+    if not (np.isfinite(tau_f) and tau_f > 0) or p_res < CORRECTION_MIN_RESOLVED \
+            or n_rel < CORRECTION_MIN_RELEASES:
+        # the stops are not a resolved trapping process (too short or too few for tau_t and p to be
+        # known): no extrapolation below the resolution; the resolved stops are reported as they are
+        return tau_f_res, tau_f_res / np.sqrt(N), tau_t, tau_t_se, tau_f_res, p_res
+    # delta method: Poisson error of the event count, plus the error of tau_t through p
+    h = 1e-4 * tau_t
+    dfdt = (tau_f_of(tau_t + h)[0] - tau_f_of(tau_t - h)[0]) / (2 * h)
+    tau_f_se = float(np.hypot(tau_f / np.sqrt(N), dfdt * tau_t_se)) if np.isfinite(dfdt) else tau_f / np.sqrt(N)
+    return tau_f, tau_f_se, tau_t, tau_t_se, tau_f_res, p_res
+
+
+def _trap_summary(n_trap, n_rel, free_exp, trap_exp, excess, L, fd, td, v_p, v_p_se,
+                  spacing: float) -> dict:
+    """Trapping part of TrajectoryStats; n_trap, free_exp, L per run (sequences), the rest pooled."""
+    tau_f, tau_f_se, tau_t, tau_t_se, tau_f_res, p_res = _lifetimes(n_trap, free_exp, L, n_rel, excess)
     l_f, l_f_se = _length(tau_f, tau_f_se, v_p, v_p_se)
     l_t, l_t_se = _length(tau_t, tau_t_se, v_p, v_p_se)
-    ksf, ksfp = ks_exponential(fd, tau_f)
-    kst, kstp = ks_exponential(td, tau_t)
-    return dict(n_trap_events=int(n_trap), n_release_events=int(n_rel), free_exposure=float(free_exp),
-                trapped_exposure=float(trap_exp), tau_f=tau_f, tau_f_se=tau_f_se, tau_t=tau_t,
+    ksf, ksfp = ks_exponential(fd, tau_f_res, spacing)
+    kst, kstp = ks_exponential(td, tau_t, spacing)
+    return dict(n_trap_events=int(np.sum(n_trap)), n_release_events=int(n_rel),
+                free_exposure=float(np.sum(free_exp)), trapped_exposure=float(trap_exp),
+                trapped_excess=float(excess), resolution=float(np.mean(L)), sample_interval=float(spacing),
+                tau_f_resolved=tau_f_res,
+                p_resolved=p_res, tau_f=tau_f, tau_f_se=tau_f_se, tau_t=tau_t,
                 tau_t_se=tau_t_se, l_f=l_f, l_f_se=l_f_se, l_t=l_t, l_t_se=l_t_se, ks_free=ksf,
                 ks_free_p=ksfp, ks_trapped=kst, ks_trapped_p=kstp,
                 free_durations=tuple(float(x) for x in fd), trapped_durations=tuple(float(x) for x in td))
 
 
-def trajectory_statistics(times, positions, flow_dir, v_w: float, *, speed_threshold: float,
-                          window: float, fit_start_fraction: float = 0.2, n_bootstrap: int = 200,
+def trajectory_statistics(times, positions, flow_dir, v_w: float, *, window: float,
+                          speed_threshold: float | None = None,
+                          speed_threshold_over_vp: float | None = None,
+                          fit_start_fraction: float = 0.2, n_bootstrap: int = 200,
                           seed: int = 0) -> TrajectoryStats:
     """All trajectory statistics of one run.
 
     times (T,) uniform; positions (T, F, 3) unwrapped; flow_dir: water flow direction; v_w > 0: pore
-    water speed q/Phi along flow_dir; speed_threshold, window: trapped-state detection (see module doc).
+    water speed q/Phi along flow_dir; window and either speed_threshold [m/s] or
+    speed_threshold_over_vp (fraction of the measured |v_p|, floored at 1e-3 v_w): trapped-state
+    detection (see module doc).
     """
     times = np.asarray(times, dtype=float)
     _uniform_dt(times)
     if not v_w > 0:
         raise ValueError("v_w must be > 0 (pore water speed along flow_dir)")
+    if (speed_threshold is None) == (speed_threshold_over_vp is None):
+        raise ValueError("give exactly one of speed_threshold and speed_threshold_over_vp")
     xi = along_flow(positions, flow_dir)
     v_p, v_p_se = advective_velocity(times, xi, fit_start_fraction)
+    if speed_threshold is None:
+        speed_threshold = speed_threshold_over_vp * max(abs(v_p), 1e-3 * v_w)
     D, D_se = dispersion_coefficient(times, xi, fit_start_fraction, n_bootstrap, seed)
     # classify on the whole record (windows need context), count in the fit window only: the initial
     # transient (fines inserted at rest, arches not yet formed) is not a stationary trapping process;
     # by memorylessness, cutting the record at t_fit leaves the exponential MLE valid
     m = _fit_mask(times, fit_start_fraction)
     trapped = classify_trapped(times, positions, speed_threshold, window)
-    tp = trapping_periods(times[m], trapped[m])
-    trap = _trap_summary(tp.n_trap_events, tp.n_release_events, tp.free_exposure, tp.trapped_exposure,
-                         tp.free_durations, tp.trapped_durations, v_p, v_p_se)
+    tp = trapping_periods(times[m], trapped[m], detection_resolution(times, window))
+    trap = _trap_summary([tp.n_trap_events], tp.n_release_events, [tp.free_exposure], tp.trapped_exposure,
+                         tp.trapped_excess, [tp.resolution], tp.free_durations, tp.trapped_durations,
+                         v_p, v_p_se, float(times[1] - times[0]))
     return TrajectoryStats(v_w=float(v_w), v_p=v_p, v_p_se=v_p_se, lam=v_p / v_w, lam_se=v_p_se / v_w,
                            D=D, D_se=D_se, delta=D / v_w, delta_se=D_se / v_w,
                            n_fines=float(xi.shape[1]), duration=float(times[-1] - times[0]),
                            speed_threshold=float(speed_threshold), window=float(window), **trap)
 
 
+WINDOW_CAP_FRACTION = 1.0 / 3.0
+
+
 def statistics_from_config(times, positions, flow_dir, v_w: float, cfg, seed: int = 0) -> TrajectoryStats:
     """trajectory_statistics with the detection settings of a sweep config (micro.sweep_config).
 
-    threshold = cfg.statistics.speed_threshold_over_vw * v_w; window = window_over_transit * d_c / v_w,
-    capped at a quarter of the record (short --quick runs); the values used are stored in the result.
+    threshold = speed_threshold_over_vp |v_p| (or speed_threshold_over_vw v_w); window =
+    window_over_transit d_c / v_w, capped at a third of the record (short --quick runs); the values
+    used are stored in the result.
     """
     st = cfg.statistics
     times = np.asarray(times, dtype=float)
-    window = min(st.window_over_transit * cfg.d_c / v_w, 0.25 * (times[-1] - times[0]))
-    return trajectory_statistics(times, positions, flow_dir, v_w,
-                                 speed_threshold=st.speed_threshold_over_vw * v_w, window=window,
+    window = min(st.window_over_transit * cfg.d_c / v_w, WINDOW_CAP_FRACTION * (times[-1] - times[0]))
+    over_vw = getattr(st, "speed_threshold_over_vw", None)
+    thresholds = (dict(speed_threshold=over_vw * v_w) if over_vw is not None
+                  else dict(speed_threshold_over_vp=st.speed_threshold_over_vp))
+    return trajectory_statistics(times, positions, flow_dir, v_w, window=window, **thresholds,
                                  fit_start_fraction=st.fit_start_fraction, n_bootstrap=st.n_bootstrap,
                                  seed=seed)
 
@@ -358,9 +508,11 @@ def combine_seeds(runs: Sequence[TrajectoryStats]) -> TrajectoryStats:
     D, D_se = _mean_se(g("D"), g("D_se"))
     lam, lam_se = _mean_se(g("lam"), g("lam_se"))
     delta, delta_se = _mean_se(g("delta"), g("delta_se"))
-    trap = _trap_summary(sum(g("n_trap_events")), sum(g("n_release_events")), sum(g("free_exposure")),
-                         sum(g("trapped_exposure")), np.concatenate([np.asarray(x) for x in g("free_durations")]),
-                         np.concatenate([np.asarray(x) for x in g("trapped_durations")]), v_p, v_p_se)
+    trap = _trap_summary(g("n_trap_events"), sum(g("n_release_events")), g("free_exposure"),
+                         sum(g("trapped_exposure")), sum(g("trapped_excess")), g("resolution"),
+                         np.concatenate([np.asarray(x) for x in g("free_durations")]),
+                         np.concatenate([np.asarray(x) for x in g("trapped_durations")]), v_p, v_p_se,
+                         float(np.mean(g("sample_interval"))))
     return TrajectoryStats(v_w=float(np.mean(g("v_w"))), v_p=v_p, v_p_se=v_p_se, lam=lam, lam_se=lam_se,
                            D=D, D_se=D_se, delta=delta, delta_se=delta_se,
                            n_fines=float(np.mean(g("n_fines"))), duration=float(np.mean(g("duration"))),

@@ -55,7 +55,6 @@ import math
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
@@ -66,7 +65,7 @@ import numpy as np
 
 from micro.statistics import TrajectoryStats, combine_seeds
 from micro.sweep_config import LATTICES, SweepConfig, SweepConfigError, load_sweep_config
-from macro.atomic import default_mode as _default_mode
+from macro.atomic import write_atomic
 from micro.tables import SkeletonTable, fit_kozeny_carman, write_tables
 
 PointFunction = Callable[[str, float, int, SweepConfig], dict]
@@ -147,16 +146,7 @@ def _jsonable(x):
 
 
 def _write_json(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1, allow_nan=True)
-        os.chmod(tmp, _default_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, lambda tmp: tmp.write_text(json.dumps(data, indent=1, allow_nan=True)))
 
 
 _REQUIRED = ("kappa_over_d2", "n_fines", "n_coarse")
@@ -190,10 +180,15 @@ def _execute(task: _Task) -> dict:
     folder = Path(task.folder)
     name = point_name(task.skeleton, task.C, task.seed)
     rec = dict(skeleton=task.skeleton, C=task.C, seed=task.seed,
-               fingerprint=task.cfg.physics_fingerprint(task.skeleton), effects=list(task.cfg.effects))
+               fingerprint=task.cfg.physics_fingerprint(task.skeleton, C=task.C),
+               simulation_fingerprint=task.cfg.physics_fingerprint(task.skeleton, statistics=False, C=task.C),
+               effects=list(task.cfg.effects))
     t0 = time.perf_counter()
     try:
         res = task.point_fn(task.skeleton, task.C, task.seed, task.cfg)
+        trajectory = res.pop("trajectory", None) if isinstance(res, dict) else None
+        if trajectory is not None:
+            write_trajectory(trajectory_path(folder, task.skeleton, task.C, task.seed), trajectory)
         problem = _check_result(res, task.cfg.transport, task.C)
         if problem:
             raise ValueError(problem)
@@ -212,6 +207,69 @@ def _execute(task: _Task) -> dict:
     return rec
 
 
+def trajectory_path(folder: Path, skeleton: str, C: float, seed: int) -> Path:
+    return Path(folder) / f"{point_name(skeleton, C, seed)}.traj.npz"
+
+
+def write_trajectory(path: Path, trajectory: dict) -> None:
+    """Store a point's trajectories (times, unwrapped positions, flow_dir, v_w, ...) atomically.
+
+    Positions are kept as float64 start positions plus float32 displacements (1e-7 relative: far
+    below the trap-detection radius) to halve the size.
+    """
+    x = np.asarray(trajectory["positions"], dtype=float)
+    arrays = {k: np.asarray(v) for k, v in trajectory.items() if k != "positions"}
+    arrays.update(start=x[0], displacement=(x - x[0]).astype(np.float32))
+
+    def writer(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    write_atomic(path, writer)
+
+
+def read_trajectory(path: Path) -> dict:
+    """Inverse of write_trajectory: times, positions (T, F, 3) and the scalars/vectors stored."""
+    with np.load(path) as z:
+        out = {k: z[k] for k in z.files if k not in ("start", "displacement")}
+        out["positions"] = z["start"][None] + z["displacement"].astype(float)
+    for k in ("v_w", "transit_time", "d_c"):
+        if k in out:
+            out[k] = float(out[k])
+    return out
+
+
+def _restat(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
+    """Recompute the statistics of a stored point from its trajectories with the current settings.
+
+    Needs a successful record with the same simulation settings (fingerprint without statistics)
+    and its .traj.npz; returns the updated record (also written), or None.
+    """
+    p = folder / f"{point_name(skeleton, C, seed)}.json"
+    tp = trajectory_path(folder, skeleton, C, seed)
+    if not (p.is_file() and tp.is_file()):
+        return None
+    try:
+        rec = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    if rec.get("status") != "ok" or rec.get("simulation_fingerprint") != cfg.physics_fingerprint(
+            skeleton, statistics=False, C=C):
+        return None
+    from micro.statistics import statistics_from_config
+
+    tr = read_trajectory(tp)
+    st = statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"], tr["v_w"], cfg, seed=seed)
+    res = rec["result"]
+    res["stats"] = _jsonable(st.to_dict())
+    res["n_trapping_events"] = int(st.n_trap_events)
+    res["window"] = st.window
+    rec["fingerprint"] = cfg.physics_fingerprint(skeleton, C=C)
+    rec["restat"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    _write_json(p, rec)
+    return rec
+
+
 def _worker_lost(task: _Task, e: BaseException, since: float) -> dict:
     """Failed record for a point whose worker process died; stored like any failure.
 
@@ -223,7 +281,7 @@ def _worker_lost(task: _Task, e: BaseException, since: float) -> dict:
     if done is not None and p.stat().st_mtime >= since:
         return done
     rec = dict(skeleton=task.skeleton, C=task.C, seed=task.seed, status="failed",
-               fingerprint=task.cfg.physics_fingerprint(task.skeleton), effects=list(task.cfg.effects),
+               fingerprint=task.cfg.physics_fingerprint(task.skeleton, C=task.C), effects=list(task.cfg.effects),
                reason=f"worker lost: {type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}")
     _write_json(Path(task.folder) / f"{point_name(task.skeleton, task.C, task.seed)}.failed.json", rec)
     return rec
@@ -237,7 +295,7 @@ def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: in
         rec = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
-    if rec.get("status") != "ok" or rec.get("fingerprint") != cfg.physics_fingerprint(skeleton):
+    if rec.get("status") != "ok" or rec.get("fingerprint") != cfg.physics_fingerprint(skeleton, C=C):
         return None
     return rec
 
@@ -304,6 +362,9 @@ def aggregate(cfg: SweepConfig, records: list[dict]) -> tuple[dict[str, Skeleton
                            l_t_over_d=s.l_t / d, l_t_over_d_se=s.l_t_se / d,
                            n_trapping_events=float(s.n_trap_events), ks_free_p=s.ks_free_p,
                            ks_trapped_p=s.ks_trapped_p,
+                           trapped_fraction=s.trapped_exposure / (s.trapped_exposure + s.free_exposure)
+                           if s.trapped_exposure + s.free_exposure > 0 else np.nan,
+                           p_resolved=s.p_resolved,
                            duration_over_transit=float(np.mean([x.get("duration_over_transit", np.nan)
                                                                 for x in res])),
                            n_retriangulations=float(np.sum([x.get("n_retriangulations", 0) for x in res])))
@@ -330,7 +391,8 @@ def aggregate(cfg: SweepConfig, records: list[dict]) -> tuple[dict[str, Skeleton
                                         "kappa0 = Phi0^3 d^2 / (90 T0 (1-Phi0)^2)")
         extras = {"porosity": col("porosity"), "n_seeds_ok": col("n_seeds_ok")}
         if cfg.transport:
-            for name in ("n_trapping_events", "n_retriangulations", "ks_free_p", "ks_trapped_p"):
+            for name in ("n_trapping_events", "n_retriangulations", "ks_free_p", "ks_trapped_p",
+                         "trapped_fraction", "p_resolved"):
                 extras[name] = col(name)
         n_coarse = int(round(float(np.mean([n for r in rows for n in r["n_coarse"]]))))
         tables[sk] = SkeletonTable(
@@ -391,8 +453,14 @@ def _make_executor(kind: str, jobs: int):
 
 def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None, executor: str = "process",
               point_fn: PointFunction | None = None, plots: bool = True, options_note: str = "",
-              progress: bool | None = None) -> SweepResult:
-    """Run (or resume) the sweep, write the table and the plots; see the module docstring."""
+              progress: bool | None = None, restat: bool = False) -> SweepResult:
+    """Run (or resume) the sweep, write the table and the plots; see the module docstring.
+
+    ``restat``: points whose simulation settings are unchanged and whose trajectories are stored
+    get their statistics recomputed with the current settings instead of being rerun (implies
+    resume for the others).
+    """
+    resume = resume or restat
     t_start = time.perf_counter()
     wall_start = time.time() - 1.0  # margin for coarse file-system timestamps
     jobs = cfg.jobs if jobs is None else jobs
@@ -405,6 +473,8 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
     records, todo = [], []
     for sk, C, seed in cfg.points():
         rec = _load_done(folder, cfg, sk, C, seed) if resume else None
+        if rec is None and restat and cfg.transport and C > 0:
+            rec = _restat(folder, cfg, sk, C, seed)
         if rec is not None:
             records.append(rec)
             out.resumed += 1
@@ -500,6 +570,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="sweep YAML file")
     p.add_argument("--quick", action="store_true", help="tiny sweep from the config's `quick` section")
     p.add_argument("--resume", action="store_true", help="skip points already computed")
+    p.add_argument("--restat", action="store_true",
+                   help="recompute the trajectory statistics of stored points with the current statistics "
+                        "settings (no DEM rerun; implies --resume for the rest)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: config `jobs`)")
     p.add_argument("--executor", choices=("process", "mpi"), default="process",
                    help="process pool on this machine, or mpi4py.futures (under mpiexec)")
@@ -555,7 +628,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     try:
         res = run_sweep(cfg, resume=args.resume, jobs=args.jobs, executor=args.executor, point_fn=fn,
-                        plots=not args.no_plots, options_note=" ".join(notes))
+                        plots=not args.no_plots, options_note=" ".join(notes), restat=args.restat)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; finished points are kept, rerun with --resume", file=sys.stderr)
         return 130

@@ -17,16 +17,17 @@ Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
     fines: {density: 2650.0, d_over_df: 8.0}
     contact: {stiffness: 1.0e3, damping: 0.1}   # normal stiffness [N/m], damping ratio [-]
     run: {duration_over_transit: 20.0, dt_safety: 0.2}
-    statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 5.0,
-                 fit_start_fraction: 0.2, n_bootstrap: 200}
+    statistics: {speed_threshold_over_vp: 0.05, window_over_transit: 1.0,
+                 fit_start_fraction: 0.2, n_bootstrap: 200}   # or speed_threshold_over_vw instead of _vp
     skeleton_params: {FCC_star: {enlargement: 0.02, displacement: 0.9}, RND: {...}}
     quick: {box: ..., concentrations: [...], seeds: 2, duration_over_transit: 2.0}   # for --quick
                                         # (defaults: 2 cells / 4 d_c, first and middle C, 2 seeds)
     jobs: 1
 
 The transit time is d_c / |v_w| (water crossing one coarse diameter).  Trapped-state detection
-(micro.statistics): speed threshold = speed_threshold_over_vw |v_w|, window = window_over_transit
-transit times.  Errors raise SweepConfigError with one line ``FILE: key 'a.b': problem``.
+(micro.statistics): a fine is trapped while, over a window of window_over_transit transit times, it
+stays within threshold x window of where it was; threshold = speed_threshold_over_vp |v_p| (v_p: the
+fines' mean drift in the same run; default) or speed_threshold_over_vw |v_w|.  Errors raise SweepConfigError with one line ``FILE: key 'a.b': problem``.
 """
 from __future__ import annotations
 
@@ -92,8 +93,11 @@ class Run:
 
 @dataclass(frozen=True)
 class Statistics:
-    speed_threshold_over_vw: float = 0.02
-    window_over_transit: float = 5.0
+    """Trajectory statistics settings; the trap threshold is a fraction of |v_p| (default) or of v_w."""
+
+    speed_threshold_over_vp: float | None = 0.05
+    speed_threshold_over_vw: float | None = None
+    window_over_transit: float = 1.0
     fit_start_fraction: float = 0.2
     n_bootstrap: int = 200
 
@@ -150,13 +154,20 @@ class SweepConfig:
         """All (skeleton, C, seed) points, in a fixed order."""
         return [(s, c, k) for s in self.skeletons for c in self.concentrations_for(s) for k in self.seeds]
 
-    def physics_fingerprint(self, skeleton: str) -> str:
-        """Hash of every setting that changes a point's result for `skeleton` (for --resume)."""
+    def physics_fingerprint(self, skeleton: str, statistics: bool = True, C: float | None = None) -> str:
+        """Hash of every setting that changes a point's result for `skeleton` (for --resume).
+
+        ``statistics=False``: without the statistics settings, i.e. the settings of the simulation
+        itself (a point's stored trajectories stay valid when only the statistics change: --restat).
+        ``C = 0``: a point without fines is a flow solve only, the transport settings do not enter.
+        """
         d = dict(effects=list(self.effects), d_c=self.d_c, box=self.box_for(skeleton),
                  params=self.params_for(skeleton), fluid=asdict(self.fluid), forcing=asdict(self.forcing),
                  fines=asdict(self.fines))
-        if self.transport:
-            d.update(contact=asdict(self.contact), run=asdict(self.run), statistics=asdict(self.statistics))
+        if self.transport and C != 0:
+            d.update(contact=asdict(self.contact), run=asdict(self.run))
+            if statistics:
+                d.update(statistics=asdict(self.statistics))
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -329,10 +340,17 @@ def parse_sweep_config(raw: Any, path: Path, text: str = "") -> SweepConfig:
     contact = v.section("contact", raw.get("contact"), Contact, {"stiffness": _POS, "damping": dict(lo=0.0)})
     run = v.section("run", raw.get("run"), Run,
                     {"duration_over_transit": _POS, "dt_safety": dict(lo=0.0, lo_open=True, hi=1.0)})
-    stats = v.section("statistics", raw.get("statistics"), Statistics,
-                      {"speed_threshold_over_vw": _POS, "window_over_transit": _POS,
+    raw_stats = raw.get("statistics")
+    if isinstance(raw_stats, dict) and {"speed_threshold_over_vw", "speed_threshold_over_vp"} <= set(raw_stats):
+        v.fail("statistics.speed_threshold_over_vw", "give either speed_threshold_over_vp (fraction of the "
+               "fines' drift |v_p|) or speed_threshold_over_vw (fraction of v_w), not both")
+    stats = v.section("statistics", raw_stats, Statistics,
+                      {"speed_threshold_over_vp": _POS, "speed_threshold_over_vw": _POS,
+                       "window_over_transit": _POS,
                        "fit_start_fraction": dict(lo=0.0, hi=1.0, hi_open=True),
                        "n_bootstrap": dict(lo=0, integer=True)})
+    if stats.speed_threshold_over_vw is not None:
+        stats = replace(stats, speed_threshold_over_vp=None)
     jobs = v.number("jobs", raw.get("jobs", 1), lo=1, integer=True)
 
     sp = raw.get("skeleton_params") or {}

@@ -15,9 +15,10 @@ Protocol (per skeleton, C, seed):
      the effects the buoyant weight acts along -z too (with the flow);
      samples every transit/10 (at least 50 samples per run);
   5. ``micro.statistics.trajectory_statistics`` on the unwrapped trajectories with v_w = q_mean . e
-     / Phi from the run itself (q averaged over every step), trapped-state threshold
-     ``statistics.speed_threshold_over_vw`` v_w and window ``statistics.window_over_transit``
-     transit times (capped at a third of the record, reported as ``window_capped``).
+     / Phi from the run itself (q averaged over every step), trapped-state detection by
+     ``micro.statistics.statistics_from_config`` (threshold a fraction of |v_p| or of v_w, window
+     ``statistics.window_over_transit`` transit times, capped at a third of the record, reported
+     as ``window_capped``).
 Coupling interval: the flow is solved every 10 DEM steps (exact volume rates at each solve) and its
 forces held in between; the drag relaxation time is ~1e4 steps, and the ensemble drift differs
 from the every-step coupling by ~1e-3 (tests/verification/test_micro_coupled.py).
@@ -36,7 +37,7 @@ import numpy as np
 from micro.coupled import run_coupled
 from micro.packing import Packing, insert_fines, make_skeleton
 from micro.pfv_flow import FlowSystem
-from micro.statistics import trajectory_statistics
+from micro.statistics import statistics_from_config
 from micro.triangulation import periodic_power_triangulation
 
 SAMPLES_PER_TRANSIT = 10
@@ -61,7 +62,8 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
     ``config``: micro.sweep_config.SweepConfig.  Returns a dict with the keys micro.sweep needs
     (kappa_over_d2, n_fines, n_coarse, porosity, porosity_clean, stats = TrajectoryStats.to_dict())
     plus C, duration_over_transit, n_retriangulations, n_solves, n_steps, n_trapping_events,
-    v_w, transit_time, dt, dt_crit, spin-up figures, counts and timings [s].
+    v_w, transit_time, dt, dt_crit, spin-up figures, counts and timings [s], and ``trajectory``
+    (arrays, not JSON: times, unwrapped positions, flow_dir, v_w, transit_time, d_c).
     ``spinup_over_relaxation``: length of the discarded spin-up in relaxation times (0: none).
     """
     cfg = config
@@ -112,14 +114,9 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
     v_w = float(res.q_mean @ e) / res.porosity
     transit = d_c / v_w
     record = float(res.times[-1] - res.times[0])
-    window = cfg.statistics.window_over_transit * transit
-    window_capped = window > record / 3.0
-    if window_capped:
-        window = record / 3.0
-    stats = trajectory_statistics(res.times, res.positions, e, v_w,
-                                  speed_threshold=cfg.statistics.speed_threshold_over_vw * v_w,
-                                  window=window, fit_start_fraction=cfg.statistics.fit_start_fraction,
-                                  n_bootstrap=cfg.statistics.n_bootstrap, seed=seed)
+    stats = statistics_from_config(res.times, res.positions, e, v_w, cfg, seed=seed)
+    window = stats.window
+    window_capped = window < cfg.statistics.window_over_transit * transit * (1 - 1e-12)
     t4 = time.perf_counter()
     kappa_run = res.permeability(cfg.fluid.viscosity)
     return {
@@ -152,6 +149,10 @@ def transport_point(skeleton: str, C: float, seed: int, config, *, progress=None
         "n_trapping_events": int(stats.n_trap_events),
         "dt": res.dt,
         "dt_crit": res.dt_crit,
+        # not JSON: micro.sweep stores it beside the point record (<point>.traj.npz) so that the
+        # statistics can be recomputed (--restat) without rerunning the DEM
+        "trajectory": {"times": res.times, "positions": res.positions, "flow_dir": e, "v_w": v_w,
+                       "transit_time": transit, "d_c": d_c},
         "counts": dict(res.counts),
         "timings": {"packing": t1 - t0, "flow_fixed_fines": t2 - t1, "spinup": t2b - t2,
                     "coupled": t3 - t2b,

@@ -20,9 +20,11 @@ forcing: {pressure_gradient: 1.0e4}     # Pa/m (about one hydraulic gradient)
 fines: {density: 2650.0, d_over_df: 8.0}
 contact: {stiffness: 1.0e3, damping: 0.1}
 run: {duration_over_transit: 8.0, dt_safety: 0.2}
-# trap detection: a fine is trapped while it moves less than 0.02 d_c in one transit time d_c/v_w; a detected
-# trapped period is shorter than the stop by about one window, so the window is kept at one transit time
-statistics: {speed_threshold_over_vw: 0.02, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
+# trap detection (micro/statistics.py): a fine is trapped while, over one transit time d_c/v_w, it stays within
+# 0.05 |v_p| x (one transit) of where it was, i.e. it moves at less than 5 % of the fines' mean drift.  Chosen
+# from the excursion distribution (docs/default_tables.md): blocked FCC fines move 1-4 % of the drift per
+# transit, moving fines >= 10 %; stops are marked over their whole length, lifetimes corrected for the window.
+statistics: {speed_threshold_over_vp: 0.05, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
 skeleton_params:
   FCC_star: {enlargement: 0.02, displacement: 0.9}
   SC_star: {enlargement: 0.02, displacement: 0.9}

@@ -289,6 +289,57 @@ def test_transport_columns_from_trajectories(tmp_path):
     assert rnd.extras["n_trapping_events"][1] == 0
 
 
+def fake_transport_with_trajectory(sk, C, seed, cfg):
+    """As a real transport point: statistics from the config, trajectories returned for storage."""
+    if C == 0.0:
+        return fake_flow(sk, C, seed, cfg)
+    from micro.statistics import statistics_from_config
+    res = fake_flow(sk, C, seed, cfg)
+    times = np.arange(0.0, 400.0 + 1e-9, 0.1)
+    x = 0.01 + simulate_telegraph(20, times, seed=1000 * seed + int(C * 1e4), **TELEGRAPH)
+    st = statistics_from_config(times, x, (1, 0, 0), 2.0e-3, cfg, seed=seed)
+    res.update(stats=st, trajectory={"times": times, "positions": x, "flow_dir": np.array([1.0, 0, 0]),
+                                     "v_w": 2.0e-3, "transit_time": cfg.d_c / 2.0e-3, "d_c": cfg.d_c})
+    return res
+
+
+def refuse_to_run(sk, C, seed, cfg):
+    raise AssertionError(f"--restat must not rerun {sk} C={C} seed={seed}")
+
+
+def test_restat_recomputes_statistics_from_stored_trajectories(tmp_path):
+    from micro.sweep import read_trajectory, trajectory_path
+    from micro.statistics import statistics_from_config
+    text = (CFG.replace("effects: [flow]", "effects: [flow, transport, trapping]")
+            .replace("[0.0, 0.01, 0.02, 0.04, 0.06]", "[0.0, 0.02]").replace("seeds: 3", "seeds: 2")
+            + "statistics: {speed_threshold_over_vp: 0.5, window_over_transit: 0.08}\n")
+    p = tmp_path / "rs.yaml"
+    p.write_text(text)
+    cfg = load_sweep_config(p)
+    a = run_sweep(cfg, point_fn=fake_transport_with_trajectory, plots=False)
+    assert a.failures == [] and a.computed == 8
+    # the stored trajectories are the run's positions (float32 displacements: 6e-8 of the largest)
+    tr = read_trajectory(trajectory_path(points_dir(cfg.output), "FCC", 0.02, 1))
+    x = 0.01 + simulate_telegraph(20, tr["times"], seed=1000 + 200, **TELEGRAPH)
+    np.testing.assert_allclose(tr["positions"], x, rtol=0, atol=6e-8 * np.abs(x - x[0]).max())
+    # change only the statistics: --restat recomputes them without rerunning any point
+    p.write_text(text.replace("speed_threshold_over_vp: 0.5", "speed_threshold_over_vw: 0.1"))
+    cfg2 = load_sweep_config(p)
+    assert cfg2.physics_fingerprint("FCC") != cfg.physics_fingerprint("FCC")
+    assert cfg2.physics_fingerprint("FCC", C=0.0) == cfg.physics_fingerprint("FCC", C=0.0)  # flow only
+    b = run_sweep(cfg2, point_fn=refuse_to_run, plots=False, restat=True)
+    assert b.failures == [] and b.computed == 0 and b.resumed == 8
+    rec = json.loads((points_dir(cfg.output) / "FCC__C0.02__seed1.json").read_text())
+    direct = statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"], tr["v_w"], cfg2, seed=1)
+    assert rec["result"]["stats"]["speed_threshold"] == pytest.approx(0.1 * 2.0e-3)
+    assert rec["result"]["stats"]["n_trap_events"] == direct.n_trap_events > 0
+    assert rec["fingerprint"] == cfg2.physics_fingerprint("FCC", C=0.02)
+    # a change of the simulation itself is not a restat: those points are rerun
+    p.write_text(text + "run: {duration_over_transit: 3.0}\n")
+    c = run_sweep(load_sweep_config(p), point_fn=fake_transport_with_trajectory, plots=False, restat=True)
+    assert c.computed == 4 and c.resumed == 4  # the C = 0 flow points do not depend on run settings
+
+
 # ------------------------------------------------------------------------------------------ real
 def test_real_quick_flow_sweep(tmp_path):
     pytest.importorskip("micro.flow_point")

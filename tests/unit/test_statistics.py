@@ -164,9 +164,14 @@ def test_statistics_from_config_uses_the_config_scales():
     st = statistics_from_config(times, x, (1, 0, 0), 2e-3, cfg, seed=0)
     assert st.speed_threshold == pytest.approx(5e-4) and st.window == pytest.approx(4 * 5e-3 / 2e-3)
     assert st.n_trap_events == 0 and st.lam == pytest.approx(0.5, rel=1e-3)
-    # a record shorter than the window: capped at a quarter of the record, and said so
+    # a record shorter than the window: capped at a third of the record, and said so
     st2 = statistics_from_config(times[:51], x[:51], (1, 0, 0), 2e-3, cfg)
-    assert st2.window == pytest.approx(1.25)
+    assert st2.window == pytest.approx(5.0 / 3.0)
+    # the default threshold is a fraction of the fines' own drift |v_p| (here 1e-3 m/s)
+    cfg_vp = SimpleNamespace(d_c=5e-3, statistics=Statistics(window_over_transit=4.0, n_bootstrap=20))
+    st3 = statistics_from_config(times, x, (1, 0, 0), 2e-3, cfg_vp)
+    assert cfg_vp.statistics.speed_threshold_over_vw is None
+    assert st3.speed_threshold == pytest.approx(0.05 * 1e-3, rel=1e-3)
     with pytest.raises(ValueError, match="not shorter than the record"):
         classify_trapped(times[:11], x[:11], 1e-4, 5.0)
 
@@ -176,3 +181,61 @@ def test_stats_json_round_trip(trapped_run):
     _, st = trapped_run
     back = TrajectoryStats.from_dict(json.loads(json.dumps(st.to_dict())))
     assert back == st
+
+
+@pytest.mark.parametrize("tau_t", [0.5, 1.0, 3.0])
+def test_stops_comparable_to_the_window_are_recovered(tau_t):
+    # window w = 1 (10 samples): stops of tau_t = w/2 are resolved with probability ~exp(-1.05/0.5)
+    # = 12%; the left-truncated MLE gives tau_t and the short-stop correction gives tau_f, both
+    # within 3 se, while the uncorrected free time per resolved stop is far off (x8.7 at w/2).
+    times = np.arange(0, 2000.0 + 1e-9, 0.1)
+    p = dict(v=1.0, D0=1e-5, tau_f=5.0, tau_t=tau_t)
+    x = simulate_telegraph(40, times, jitter=1e-4, seed=3, **p)
+    st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.005, window=1.0,
+                               n_bootstrap=20)
+    assert st.resolution == pytest.approx(1.05)
+    assert abs(z(st.tau_t, st.tau_t_se, tau_t)) < 3
+    assert abs(z(st.tau_f, st.tau_f_se, p["tau_f"])) < 3
+    assert st.p_resolved == pytest.approx(np.exp(-1.05 / tau_t), rel=0.1)
+    assert st.tau_f_resolved > p["tau_f"] * (1.3 if tau_t == 3.0 else 2.5)
+    # lattice-aware KS: exponential lifetimes are not flagged by the ties of the sampling
+    assert st.ks_trapped_p > 1e-3 and st.ks_free_p > 1e-3
+
+
+def test_a_clean_stop_keeps_its_whole_length():
+    # one fine moving at unit speed, at rest during [4.0, 7.0]: the at-rest windows (w = 1) cover
+    # the whole stop (a centred-window speed would keep only ~3 - w of it)
+    t = np.arange(0, 12.0 + 1e-9, 0.1)
+    s = np.clip(t, None, 4.0) + np.clip(t - 7.0, 0.0, None)
+    x = np.zeros((t.size, 1, 3))
+    x[:, 0, 0] = s
+    tr = classify_trapped(t, x, speed_threshold=0.05, window=1.0)
+    marked = t[tr[:, 0]]
+    assert marked[0] == pytest.approx(4.0) and marked[-1] == pytest.approx(7.0)
+    tp = trapping_periods(t, tr, resolution=1.05)
+    assert tp.n_trap_events == 1 and tp.n_release_events == 1
+    np.testing.assert_allclose(tp.trapped_durations, [31 * 0.1 - 1.05])  # 31 samples, minus L
+
+
+def test_slow_wandering_fines_are_not_trapped():
+    # free fines much slower than the water (lambda = 0.05) that wander (transverse Brownian motion
+    # larger than the drift, as in open skeletons): their excursion over a window stays far above
+    # the rest radius (threshold x window = 2e-3), so no stop is made up from slow motion
+    times = np.arange(0, 400.0 + 1e-9, 0.1)
+    x = simulate_telegraph(100, times, v=0.05, D0=1e-3, tau_f=np.inf, tau_t=0.0, seed=7)
+    st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=2e-3, window=1.0,
+                               n_bootstrap=20)
+    assert st.n_trap_events == 0 and st.l_f == np.inf and np.isnan(st.l_t)
+    assert abs(z(st.lam, st.lam_se, 0.05)) < 3
+
+
+def test_marginal_stops_are_not_extrapolated():
+    # stops of tau_t = w/4: only ~1.5 % are long enough to be resolved; extrapolating them
+    # (rate x 1/p) would rest on the far tail of the stop durations, so the correction is off and
+    # tau_f is the free time per resolved stop (the rate of stops longer than the window)
+    times = np.arange(0, 600.0 + 1e-9, 0.1)
+    x = simulate_telegraph(40, times, v=1.0, D0=1e-6, tau_f=2.0, tau_t=0.25, seed=4)
+    st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.005, window=1.0,
+                               n_bootstrap=10)
+    assert st.n_release_events > 50 and st.p_resolved < 0.05
+    assert st.tau_f == st.tau_f_resolved and st.tau_f > 20 * 2.0

@@ -75,6 +75,9 @@ def test_good_config_is_frozen_sorted_relative_and_picklable(tmp_path):
     (GOOD.replace("{RND: {max_fire_steps: 5000}}", "{FCC: {a: 1}}"), "key 'skeleton_params.FCC': this skeleton takes no"),
     (GOOD + "jobs: 0\n", "key 'jobs': must be >= 1"),
     (GOOD + "run: {dt_safety: 1.5}\n", "key 'run.dt_safety': must be <= 1.0"),
+    (GOOD + "statistics: {speed_threshold_over_vp: 0.05, speed_threshold_over_vw: 0.02}\n",
+     "key 'statistics.speed_threshold_over_vw': give either speed_threshold_over_vp"),
+    (GOOD + "statistics: {speed_threshold_over_vp: 0}\n", "key 'statistics.speed_threshold_over_vp': must be > 0"),
     ("output: [unclosed\n", "invalid YAML at line"),
     ("- a\n- b\n", "the file must contain a mapping"),
 ])
@@ -108,3 +111,11 @@ def test_committed_configs_are_valid(name):
             assert len(cs) >= 6 and cs[0] == 0.0, sk
         assert len(c.seeds) >= 3
         assert set(c.skeletons) == {"FCC", "FCC_star", "SC_star", "RND"}
+
+
+def test_trap_threshold_relative_to_vp_or_vw(tmp_path):
+    c = load_sweep_config(write(tmp_path, GOOD))
+    assert c.statistics.speed_threshold_over_vp == 0.05 and c.statistics.speed_threshold_over_vw is None
+    w = load_sweep_config(write(tmp_path, GOOD + "statistics: {speed_threshold_over_vw: 0.02}\n"))
+    assert w.statistics.speed_threshold_over_vp is None
+    assert w.statistics.speed_threshold_over_vw == 0.02

@@ -1,0 +1,151 @@
+"""How the trap detector separates blocked fines from slow ones, measured on a sweep's stored trajectories.
+
+For every transport point of a sweep (``<stem>.points/*.traj.npz``, written by micro.sweep) this script
+computes, for every fine and every window of one transit time d_c / v_w, the largest excursion from where the
+fine was at the window's start, in units of the fines' mean drift over the window |v_p| W.  A fine at rest
+has a ratio near 0, a fine moving with the mean drift a ratio near 1.  The detector of micro.statistics
+marks as trapped the windows below ``speed_threshold_over_vp``; the histogram shows whether that threshold
+sits in a gap between a blocked population and the moving one.  Then the trapping results are recomputed
+for several thresholds and windows (sensitivity; no DEM rerun).
+
+Usage: python -m benchmarks.trap_detection [tables/default_sweep.yaml]
+  -> docs/trap_detection.md, docs/trap_detection.csv, docs/trap_detection.png
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import DOCS, ROOT, machine, markdown_table, write_csv
+from micro.statistics import combine_seeds, statistics_from_config
+from micro.sweep import points_dir, read_trajectory, trajectory_path
+from micro.sweep_config import load_sweep_config
+
+THRESHOLDS = (0.02, 0.05, 0.1)   # speed_threshold_over_vp
+WINDOWS = (0.5, 1.0, 2.0)        # window_over_transit
+EDGES = 10.0 ** np.arange(-4.0, 1.01, 0.125)
+
+
+def excursion_ratios(tr: dict) -> np.ndarray:
+    """Largest excursion over each one-transit window / (|v_p| W), all fines and windows (flattened)."""
+    t, x, e = tr["times"], tr["positions"], tr["flow_dir"]
+    dt = float(t[1] - t[0])
+    n = max(1, int(round(tr["transit_time"] / dt)))
+    xi = (x - x[0]) @ e
+    v_p = abs(np.polyfit(t, xi.mean(axis=1), 1)[0])
+    S = t.size - n
+    m = np.zeros((S, x.shape[1]))
+    for k in range(1, n + 1):
+        m = np.maximum(m, np.linalg.norm(x[k:S + k] - x[:S], axis=2))
+    return (m / (v_p * n * dt)).ravel()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    cfg_path = Path(argv[0]) if argv else ROOT / "tables" / "default_sweep.yaml"
+    cfg = load_sweep_config(cfg_path)
+    folder = points_dir(cfg.output)
+    d = cfg.d_c
+    hist, rows, missing = {}, [], 0
+    for sk in cfg.skeletons:
+        for C in cfg.concentrations_for(sk):
+            if C == 0:
+                continue
+            trs = []
+            for seed in cfg.seeds:
+                p = trajectory_path(folder, sk, C, seed)
+                if p.is_file():
+                    trs.append((seed, read_trajectory(p)))
+                else:
+                    missing += 1
+            if not trs:
+                continue
+            hist[(sk, C)] = np.histogram(np.concatenate([excursion_ratios(tr) for _, tr in trs]), EDGES)[0]
+            for f in THRESHOLDS:
+                for w in WINDOWS:
+                    st = replace(cfg.statistics, speed_threshold_over_vp=f, speed_threshold_over_vw=None,
+                                 window_over_transit=w, n_bootstrap=0)
+                    c = replace(cfg, statistics=st)
+                    s = combine_seeds([statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"],
+                                                              tr["v_w"], c, seed=seed) for seed, tr in trs])
+                    occ = s.trapped_exposure / (s.trapped_exposure + s.free_exposure)
+                    rows.append(dict(skeleton=sk, C=C, threshold_over_vp=f, window_over_transit=w,
+                                     seeds=len(trs), events=s.n_trap_events, releases=s.n_release_events,
+                                     trapped_fraction=occ, p_resolved=s.p_resolved,
+                                     l_f_over_d=s.l_f / d, l_t_over_d=s.l_t / d))
+    if not rows:
+        print(f"trap_detection: no stored trajectories in {folder} (run the sweep first)", file=sys.stderr)
+        return 1
+    DOCS.mkdir(exist_ok=True)
+    write_csv(DOCS / "trap_detection.csv", rows)
+    _plot(hist, cfg)
+    nominal = [r for r in rows if r["threshold_over_vp"] == cfg.statistics.speed_threshold_over_vp
+               and r["window_over_transit"] == cfg.statistics.window_over_transit]
+    top = {sk: max(r["C"] for r in rows if r["skeleton"] == sk) for sk in {r["skeleton"] for r in rows}}
+    sens = [r for r in rows if r["C"] == top[r["skeleton"]]]
+    fmt = {"C": ".3g", "trapped_fraction": ".2g", "p_resolved": ".2g", "l_f_over_d": ".3g",
+           "l_t_over_d": ".3g"}
+    text = [
+        "# Trap detection on the default sweep's trajectories",
+        "",
+        f"`python -m benchmarks.trap_detection {cfg_path.relative_to(ROOT) if cfg_path.is_relative_to(ROOT) else cfg_path}`"
+        f" on {machine()}; {len(hist)} (skeleton, C) with stored trajectories"
+        + (f", {missing} point trajectories missing" if missing else "") + ".",
+        "",
+        "A fine is trapped while, over a window W, it stays within `threshold x |v_p| W` of where it was"
+        " (micro/statistics.py).  `trap_detection.png`: distribution of the largest excursion over one transit"
+        " window, in units of the mean drift over the window, pooled over fines, windows and seeds.  A blocked"
+        " population shows as a separate mode well below 1; the threshold must sit in the gap below the moving"
+        " population, otherwise slow fines are counted as trapped.",
+        "",
+        "![excursions](trap_detection.png)",
+        "",
+        f"## Nominal setting (threshold {cfg.statistics.speed_threshold_over_vp} |v_p|, window"
+        f" {cfg.statistics.window_over_transit} transit)",
+        "",
+        markdown_table(nominal, fmt),
+        "",
+        "## Sensitivity at the highest concentration of each skeleton (with trajectories)",
+        "",
+        "l_f and l_t should not move much between neighbouring settings where trapping is a resolved process;"
+        " p_resolved is the modelled fraction of stops longer than the detection resolution (below 0.05, or with"
+        " fewer than 10 releases, no short-stop correction is applied).",
+        "",
+        markdown_table(sens, fmt),
+        "",
+    ]
+    (DOCS / "trap_detection.md").write_text("\n".join(text))
+    print(f"trap_detection: {len(rows)} rows -> {DOCS / 'trap_detection.md'}")
+    return 0
+
+
+def _plot(hist: dict, cfg) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sks = [s for s in cfg.skeletons if any(k[0] == s for k in hist)]
+    fig, axes = plt.subplots(1, len(sks), figsize=(4.2 * len(sks), 3.6), sharey=True, squeeze=False)
+    mid = np.sqrt(EDGES[1:] * EDGES[:-1])
+    for ax, sk in zip(axes[0], sks):
+        for (s, C), h in sorted(hist.items()):
+            if s != sk:
+                continue
+            ax.step(mid, h / h.sum(), where="mid", label=f"C = {C:g}")
+        ax.axvline(cfg.statistics.speed_threshold_over_vp, color="k", ls="--", lw=1, label="threshold")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("max excursion over a window / (|v_p| W)")
+        ax.set_title(sk)
+    axes[0][0].set_ylabel("fraction of (fine, window)")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(DOCS / "trap_detection.png", dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

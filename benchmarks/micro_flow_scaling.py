@@ -83,7 +83,7 @@ def _solver_compare(fs) -> list[dict]:
     K = fs.K_reduced.tocsr()
     K.sort_indices()
     b = (fs.R @ np.array([0.0, 0.0, -1.0]))[1:]
-    ref = fs._solve(b)
+    ref = fs.solve_pinned(b)
     out = []
     cases = [("MUMPS LU (METIS)", "preonly", "lu", {"mat_mumps_icntl_7": 5}),
              ("MUMPS Cholesky (METIS)", "preonly", "cholesky", {"mat_mumps_icntl_7": 5}),
@@ -166,7 +166,7 @@ def _one(box: float, seed: int, repeats: int, merge_tols: list[float],
             "qhull": tri.timings["qhull_cpu"],
             "geometry": fs.cpu_timings["geometry"] + fs.cpu_timings["assembly"],
             "cg": fs.cpu_timings["factorization"] + (t4 - t3),
-            "cg_iterations": int(fs._solve.iterations),
+            "cg_iterations": fs.iterations,
             "total": t4 - t1,
             "wall_total": w4 - w1,
         }

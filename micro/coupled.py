@@ -529,7 +529,7 @@ class LeanFlow:
     def pressures(self, dvdt) -> np.ndarray:
         """Pore pressures for the volume rates ``dvdt`` (M,) (pore 0 pinned to 0)."""
         _pore_rhs(self.b0, self.pore, dvdt, self.pvv, self.pvv_sum, self.rhs)
-        self.P[1:] = self.fs._solve(self.rhs[1:])
+        self.P[1:] = self.fs.solve_pinned(self.rhs[1:])
         return self.P
 
     def forces_and_q(self) -> None:

@@ -219,6 +219,17 @@ class FlowSystem:
         self.cpu_timings = {"geometry": c1 - c0, "assembly": c2 - c1, "factorization": c3 - c2}
 
     # ------------------------------------------------------------------------------------------
+    def solve_pinned(self, rhs: np.ndarray) -> np.ndarray:
+        """Pressures of pores 1..n-1 for the right-hand side ``rhs`` (n-1,) of the reduced system
+        (pore 0 pinned to 0), with the factorisation (or preconditioner) built once; the
+        per-step path of the coupled DEM-PFV (micro.coupled) assembles ``rhs`` itself."""
+        return self._solve(rhs)
+
+    @property
+    def iterations(self) -> int:
+        """Krylov iterations of the last solve (0 for the direct solvers)."""
+        return int(getattr(self._solve, "iterations", 0))
+
     def solve(self, grad_p, dvdt: np.ndarray | None = None) -> FlowSolution:
         """Pressures and fluxes for macroscopic gradient ``grad_p`` (3,) [Pa/m] and cell volume
         rates ``dvdt`` (M,) [m^3/s] (None: rigid skeleton).  The rates must sum to ~0 (periodic
@@ -237,7 +248,7 @@ class FlowSystem:
             dv -= tot * self.pore_void_volume / self.pore_void_volume.sum()
             b = b - dv
         P = np.zeros(self.n_pores)
-        P[1:] = self._solve(b[1:])
+        P[1:] = self.solve_pinned(b[1:])
         dp = P[self.A] - P[self.B] - self.jump_vec @ G
         Q = self.g * dp
         total = Q @ self.dipole

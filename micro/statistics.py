@@ -185,20 +185,28 @@ class TrapPeriods:
     trapped_durations: np.ndarray  # released periods with observed start: length - resolution
 
 
-def trapping_periods(times, trapped: np.ndarray, resolution: float = 0.0) -> TrapPeriods:
+def trapping_periods(times, trapped: np.ndarray, resolution: float = 0.0, blind_samples: int = 0) -> TrapPeriods:
     """Events, exposures and durations from a (T, F) trapped/free classification.
 
     Transitions sit at mid-interval: a period of n samples lasts n dt (the end samples of the
     record weigh dt/2).  ``resolution``: L of `detection_resolution` (0 for a classification that
-    resolves every stop).
+    resolves every stop).  ``blind_samples``: a stop cannot be detected when it starts in the
+    last n_w samples (no whole window left), so that free time is not at risk of a detected
+    trapping event and is left out of the free exposure.
     """
     dt = _uniform_dt(times)
     s = np.asarray(trapped, dtype=bool)
     T, F = s.shape
+    if not 0 <= blind_samples < T - 1:
+        raise ValueError(f"blind_samples must be in [0, {T - 2}], got {blind_samples}")
     w = np.full(T, dt)
     w[0] = w[-1] = 0.5 * dt
     trapped_exp = float(np.sum(w[:, None] * s))
-    free_exp = float(np.sum(w[:, None] * ~s))
+    w_free = w.copy()
+    if blind_samples:
+        w_free[T - blind_samples:] = 0.0
+        w_free[T - blind_samples - 1] = 0.5 * dt
+    free_exp = float(np.sum(w_free[:, None] * ~s))
     ch = s[1:] != s[:-1]
     n_trap = int(np.sum(ch & s[1:]))
     n_rel, excess = 0, 0.0
@@ -423,13 +431,13 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, window: flo
                           speed_threshold: float | None = None,
                           speed_threshold_over_vp: float | None = None,
                           fit_start_fraction: float = 0.2, n_bootstrap: int = 200,
-                          seed: int = 0) -> TrajectoryStats:
+                          seed: int = 0, trapping: bool = True) -> TrajectoryStats:
     """All trajectory statistics of one run.
 
     times (T,) uniform; positions (T, F, 3) unwrapped; flow_dir: water flow direction; v_w > 0: pore
     water speed q/Phi along flow_dir; window and either speed_threshold [m/s] or
     speed_threshold_over_vp (fraction of the measured |v_p|, floored at 1e-3 v_w): trapped-state
-    detection (see module doc).
+    detection (see module doc).  ``trapping=False``: the trapping figures are not measured (nan).
     """
     times = np.asarray(times, dtype=float)
     _uniform_dt(times)
@@ -446,8 +454,12 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, window: flo
     # transient (fines inserted at rest, arches not yet formed) is not a stationary trapping process;
     # by memorylessness, cutting the record at t_fit leaves the exponential MLE valid
     m = _fit_mask(times, fit_start_fraction)
-    trapped = classify_trapped(times, positions, speed_threshold, window)
-    tp = trapping_periods(times[m], trapped[m], detection_resolution(times, window))
+    if trapping:
+        trapped = classify_trapped(times, positions, speed_threshold, window)
+        tp = trapping_periods(times[m], trapped[m], detection_resolution(times, window),
+                              blind_samples=window_samples(times, window))
+    else:  # not measured: no exposure, every trapping figure nan
+        tp = TrapPeriods(0, 0, 0.0, 0.0, 0.0, np.nan, np.zeros(0), np.zeros(0))
     trap = _trap_summary([tp.n_trap_events], tp.n_release_events, [tp.free_exposure], tp.trapped_exposure,
                          tp.trapped_excess, [tp.resolution], tp.free_durations, tp.trapped_durations,
                          v_p, v_p_se, float(times[1] - times[0]))
@@ -465,7 +477,7 @@ def statistics_from_config(times, positions, flow_dir, v_w: float, cfg, seed: in
 
     threshold = speed_threshold_over_vp |v_p| (or speed_threshold_over_vw v_w); window =
     window_over_transit d_c / v_w, capped at a third of the record (short --quick runs); the values
-    used are stored in the result.
+    used are stored in the result.  Trapping is measured only with "trapping" in cfg.effects.
     """
     st = cfg.statistics
     times = np.asarray(times, dtype=float)
@@ -473,9 +485,10 @@ def statistics_from_config(times, positions, flow_dir, v_w: float, cfg, seed: in
     over_vw = getattr(st, "speed_threshold_over_vw", None)
     thresholds = (dict(speed_threshold=over_vw * v_w) if over_vw is not None
                   else dict(speed_threshold_over_vp=st.speed_threshold_over_vp))
+    trapping = "trapping" in getattr(cfg, "effects", ("trapping",))
     return trajectory_statistics(times, positions, flow_dir, v_w, window=window, **thresholds,
                                  fit_start_fraction=st.fit_start_fraction, n_bootstrap=st.n_bootstrap,
-                                 seed=seed)
+                                 seed=seed, trapping=trapping)
 
 
 def _mean_se(vals: Sequence[float], ses: Sequence[float]) -> tuple[float, float]:

@@ -24,6 +24,9 @@ Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
                                         # (defaults: 2 cells / 4 d_c, first and middle C, 2 seeds)
     jobs: 1
 
+Effects: ``flow`` kappa(C) with fixed fines (no DEM); ``transport`` the coupled DEM-PFV run and lambda,
+delta; ``trapping`` also measures the trapping statistics l_f, l_t (without it they are nan: not
+measured); ``gravity`` the buoyant weight of the fines.
 The transit time is d_c / |v_w| (water crossing one coarse diameter).  Trapped-state detection
 (micro.statistics): a fine is trapped while, over a window of window_over_transit transit times, it
 stays within threshold x window of where it was; threshold = speed_threshold_over_vp |v_p| (v_p: the

@@ -45,9 +45,10 @@ def test_telegraph_recovers_all_parameters(trapped_run):
     assert abs(z(st.l_f, st.l_f_se, l_f)) < 3 and abs(z(st.l_t, st.l_t_se, l_t)) < 3
     # the errors are meaningful, not huge: ~2% on tau (3000 events), ~20% on D (60 fines)
     assert st.tau_f_se / st.tau_f < 0.03 and st.D_se / st.D < 0.3
-    # exposures add up to the observed time; exponential lifetimes pass the KS check
-    # (counted over the fit window: the last 80% of the record)
-    assert st.free_exposure + st.trapped_exposure == pytest.approx(60 * 0.8 * 1500.0, rel=1e-12)
+    # exposures add up to the observed time (counted over the fit window: the last 80% of the record),
+    # less the free time in the last window, where no stop can be detected any more
+    total = st.free_exposure + st.trapped_exposure
+    assert 60 * (0.8 * 1500.0 - 0.2) <= total + 1e-9 and total < 60 * 0.8 * 1500.0
     assert st.ks_free_p > 1e-3 and st.ks_trapped_p > 1e-3
 
 
@@ -239,3 +240,28 @@ def test_marginal_stops_are_not_extrapolated():
                                n_bootstrap=10)
     assert st.n_release_events > 50 and st.p_resolved < 0.05
     assert st.tau_f == st.tau_f_resolved and st.tau_f > 20 * 2.0
+
+
+def test_trapping_off_measures_nothing_about_trapping():
+    from types import SimpleNamespace
+    from micro.sweep_config import Statistics
+    times = np.arange(0, 300.0 + 1e-9, 0.1)
+    x = simulate_telegraph(30, times, v=1.0, D0=1e-5, tau_f=5.0, tau_t=3.0, seed=2)
+    cfg = SimpleNamespace(d_c=1.0, effects=("flow", "transport"), statistics=Statistics(n_bootstrap=10))
+    st = statistics_from_config(times, x, (1, 0, 0), 1.0, cfg)
+    assert np.isnan(st.l_f) and np.isnan(st.l_t) and st.n_trap_events == 0 and st.free_exposure == 0
+    assert np.isfinite(st.lam) and np.isfinite(st.delta)
+    on = statistics_from_config(times, x, (1, 0, 0), 1.0, SimpleNamespace(**{**vars(cfg), "effects": (
+        "flow", "transport", "trapping")}))
+    assert np.isfinite(on.l_f) and on.lam == st.lam
+    c = combine_seeds([st, st])
+    assert np.isnan(c.l_f) and np.isnan(c.l_t)
+
+
+def test_free_time_too_close_to_the_end_is_not_at_risk():
+    # a stop cannot be detected in the last n_w samples: that free time leaves the exposure
+    times = np.arange(10) * 0.5
+    s = np.zeros((10, 1), bool)
+    tp = trapping_periods(times, s, blind_samples=3)
+    assert tp.free_exposure == pytest.approx(6 * 0.5)  # samples 0..6, the first and the last weigh dt/2
+    assert trapping_periods(times, s).free_exposure == pytest.approx(4.5)

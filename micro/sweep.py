@@ -368,6 +368,10 @@ def aggregate(cfg: SweepConfig, records: list[dict]) -> tuple[dict[str, Skeleton
                            duration_over_transit=float(np.mean([x.get("duration_over_transit", np.nan)
                                                                 for x in res])),
                            n_retriangulations=float(np.sum([x.get("n_retriangulations", 0) for x in res])))
+                if s.lam - 3 * s.lam_se > 1.0:
+                    warnings.append(f"{sk} C={C:g}: lambda = {s.lam:.3g} +- {s.lam_se:.2g} > 1, fines faster "
+                                    "than the water (the PFV drag of fines much smaller than their pores is "
+                                    "too weak; docs/default_tables.md)")
             rows.append(row)
         if not rows:
             warnings.append(f"{sk}: no successful point, skeleton left out of the table")

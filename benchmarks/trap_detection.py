@@ -110,9 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "## Sensitivity at the highest concentration of each skeleton (with trajectories)",
         "",
-        "l_f and l_t should not move much between neighbouring settings where trapping is a resolved process;"
-        " p_resolved is the modelled fraction of stops longer than the detection resolution (below 0.05, or with"
-        " fewer than 10 releases, no short-stop correction is applied).",
+        "l_f and l_t should not move much between neighbouring settings where trapping is a resolved process."
+        " Trapping counts stops longer than the detection resolution L (about one window); l_t is their mean"
+        " duration times |v_p|.  p_resolved = exp(-L / (tau_t - L)) is the share of an exponential stop process"
+        " the window would resolve: small values mean the stops seen are the marginal tail of short pauses.",
         "",
         markdown_table(sens, fmt),
         "",

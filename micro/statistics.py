@@ -20,21 +20,27 @@ Estimators (all lengths and times in SI, or any consistent units):
   the threshold at a small fraction of the free speed.
 * resolution: a stop is marked when it holds n_w + 1 samples (n_w = w / dt); its continuous
   equivalent is L = (n_w + 1/2) dt.  Shorter stops stay inside the free periods.
+* what counts as trapping: a resolved stop, i.e. immobility for longer than L (about one window, a
+  transit time by default).  Shorter pauses are part of the free motion: they slow the fines and
+  are in v_p (lambda) and D already, so counting them as trapping too would count them twice in
+  the macro model (which advects the free fines at lambda v_w and traps them).  Nothing is
+  extrapolated below the resolution: a few marginal stops of slow fines give a long l_f, not a
+  large population of invisible short stops.
 * counting: over the same fit window as v_p and D (the classification itself uses the whole
   record; the initial transient is not a stationary trapping process).  Transitions sit at
-  mid-interval.  Trapping rate: resolved free -> trapped transitions / time not in a resolved stop
-  (censored exponential MLE; memoryless, so cutting the record at t_fit is valid).  Trapped
-  lifetime: from the stops whose start is observed (selection by start time, unbiased), by the
-  left-truncated, right-censored exponential MLE tau_t = sum(length - L) / (number released).
-* short-stop correction: with exponential stops, a fraction p = exp(-L / tau_t) is resolved; the
-  others (mean tau_t - L p / (1 - p)) are counted as free time.  The two-state lifetime tau_f is
-  corrected for them (see `_lifetimes`); tau_f_resolved (free time per resolved stop) and p_resolved
-  are reported too.  For tau_t >> L the correction vanishes.  It is not applied when p_resolved <
-  0.05 or fewer than 10 stops were released (then tau_f = tau_f_resolved): a few marginal stops of
-  slow fines must not be extrapolated into a trapping process; shorten the window to resolve it.  se(tau) = tau / sqrt(n_events) (+ the tau_t error through p).
+  mid-interval.  tau_f = time not in a resolved stop / number of resolved stops (censored
+  exponential MLE; memoryless, so cutting the record at t_fit is valid); free time in the last
+  window, where no stop can be detected any more, is not at risk and is left out.  tau_t = mean
+  duration of a resolved stop, from the stops whose start is observed (selection by start time,
+  unbiased): L + sum(length - L) / (number released), the shifted-exponential MLE with right-
+  censoring; with it the macro model reproduces both the rate of resolved stops and the time
+  fraction spent in them.  For a two-state process with exponential lifetimes the measured values
+  are given by `resolved_stop_expectations` (they tend to tau_f, tau_t + L when tau_t >> L);
+  p_resolved = exp(-L / (tau_t - L)) says how much of such a process the window resolves.
+  se(tau) = tau / sqrt(n_events) (for tau_t: (tau_t - L) / sqrt(n_released)).
 * goodness of fit: Kolmogorov-Smirnov statistic of the released stops (length - L) against the
-  fitted exponential, and of the interior free periods against Exp(tau_f_resolved), with the
-  asymptotic p-value (conservative: the rate comes from the same data, Lilliefors).
+  fitted exponential, and of the interior free periods against Exp(tau_f), lattice-aware (samples
+  are dt apart), with the asymptotic p-value (conservative: the rate comes from the same data).
 * l_f = tau_f |v_p|, l_t = tau_t |v_p|.  No resolved stop over a positive free exposure gives
   tau_f = l_f = inf (never a number made from noise), with se nan; no stop with an observed start
   gives tau_t = l_t = nan (not measurable).
@@ -319,8 +325,7 @@ class TrajectoryStats:
     window: float = np.nan
     trapped_excess: float = np.nan   # sum of (stop length - resolution), stops with observed start
     resolution: float = np.nan       # L: shortest resolved stop (continuous equivalent)
-    tau_f_resolved: float = np.nan   # free time per resolved stop (before the short-stop correction)
-    p_resolved: float = np.nan       # fraction of stops resolved, exp(-L / tau_t) (model)
+    p_resolved: float = np.nan       # exp(-L / (tau_t - L)): share of stops resolved if exponential
     sample_interval: float = np.nan  # dt of the trajectory samples
     free_durations: tuple = field(default=(), repr=False)
     trapped_durations: tuple = field(default=(), repr=False)
@@ -350,77 +355,60 @@ def _length(tau: float, tau_se: float, v: float, v_se: float) -> tuple[float, fl
     return l, l * rel
 
 
-# the short-stop correction multiplies the event rate by ~1/p_resolved; it is applied only when the
-# resolved stops are a measured trapping process: p_resolved >= 0.05 (tau_t >= L / 3) and >= 10 releases
-# (tau_t, hence p, known to ~30 %).  Otherwise a few marginal stops of slow fines (tau_t << L) would be
-# extrapolated into a large population of invisible short stops, i.e. a filtration length made from noise.
-CORRECTION_MIN_RESOLVED = 0.05
-CORRECTION_MIN_RELEASES = 10
+def _lifetimes(n_trap: int, free_exp: float, n_rel, L, excess: float) -> tuple[float, float, float, float, float]:
+    """Lifetimes of resolved stops, pooled over runs.
 
-
-def _lifetimes(n_trap, free_exp, L, n_rel: int, excess: float) -> tuple[float, float, float, float, float, float]:
-    """Two-state exponential lifetimes from resolved stops, pooled over runs.
-
-    n_trap, free_exp, L: per-run sequences (resolved trapping events, time not in a resolved stop,
-    resolution); n_rel, excess: pooled releases and sum of (length - L) of stops with observed start.
-    tau_t = excess / n_rel (left-truncated, right-censored exponential MLE).  A stop is resolved
-    with probability p_j = exp(-L_j / tau_t); the unresolved (short) ones are inside the free time.
-    With the mean short stop s_j = tau_t - L_j p_j / (1 - p_j), the underlying free lifetime is
-    tau_f = sum_j (free_j - n_j (1 - p_j) s_j / p_j) / sum_j (n_j / p_j), which tends to
-    free / n when tau_t >> L (applied under the CORRECTION_* conditions, else tau_f = free / n).  Returns tau_f, se, tau_t, se, tau_f_resolved (= free / n), and
-    p_resolved (the fraction of stops resolved).
+    n_trap: resolved trapping events; free_exp: time not in a resolved stop; n_rel, L: per-run
+    releases and resolutions; excess: pooled sum of (length - L) of the stops with observed start.
+    tau_f = free_exp / n_trap (censored exponential MLE of the free time between resolved stops);
+    tau_t = mean duration of a resolved stop = L + excess / n_rel (shifted-exponential MLE with
+    right-censoring; L averaged over the releases).  Returns tau_f, se, tau_t, se, p_resolved =
+    exp(-L / (excess / n_rel)), the fraction of stops that would be
+    resolved if stop durations were exponential down to zero (a diagnostic, not a correction).
     """
-    n = np.asarray(n_trap, dtype=float)
-    fr = np.asarray(free_exp, dtype=float)
-    L = np.asarray(L, dtype=float)
-    N, FR = float(n.sum()), float(fr.sum())
     nan = np.nan
-    if FR <= 0:
-        return nan, nan, nan, nan, nan, nan
-    if N == 0:  # no resolved stop over a positive free exposure: no trapping
-        return np.inf, nan, nan, nan, np.inf, nan
-    tau_f_res = FR / N
-    if n_rel > 0:
-        tau_t = excess / n_rel
-        tau_t_se = tau_t / np.sqrt(n_rel)
-    else:  # stops never released: permanent trapping within the record
-        return tau_f_res, tau_f_res / np.sqrt(N), (np.inf if excess > 0 else nan), nan, tau_f_res, 1.0
+    n_rel = np.asarray(n_rel, dtype=float)
+    L = np.asarray(L, dtype=float)
+    R = float(n_rel.sum())
+    if free_exp <= 0:
+        return nan, nan, nan, nan, nan
+    if n_trap == 0:  # no resolved stop over a positive free exposure: no trapping
+        return np.inf, nan, nan, nan, nan
+    tau_f = free_exp / n_trap
+    tau_f_se = tau_f / np.sqrt(n_trap)
+    if R == 0:  # stops never released within the record
+        return tau_f, tau_f_se, (np.inf if excess > 0 else nan), nan, nan
+    tau_x = excess / R
+    L_mean = float(np.sum(n_rel * L) / R)
+    p_res = float(np.exp(-L_mean / tau_x)) if tau_x > 0 else 0.0
+    return tau_f, tau_f_se, L_mean + tau_x, tau_x / np.sqrt(R), p_res
 
-    def tau_f_of(tt: float) -> tuple[float, float]:
-        if tt <= 0:
-            return nan, 0.0
-        pj = np.exp(-L / tt)
-        if np.any(pj <= 0):
-            return nan, 0.0
-        short = np.where(pj < 1, tt - L * pj / np.where(pj < 1, 1 - pj, 1), 0.0)
-        events = float(np.sum(n / pj))
-        return float(np.sum(fr - n * (1 - pj) * short / pj)) / events, N / events
 
-    tau_f, p_res = tau_f_of(tau_t)
-    if not (np.isfinite(tau_f) and tau_f > 0) or p_res < CORRECTION_MIN_RESOLVED \
-            or n_rel < CORRECTION_MIN_RELEASES:
-        # the stops are not a resolved trapping process (too short or too few for tau_t and p to be
-        # known): no extrapolation below the resolution; the resolved stops are reported as they are
-        return tau_f_res, tau_f_res / np.sqrt(N), tau_t, tau_t_se, tau_f_res, p_res
-    # delta method: Poisson error of the event count, plus the error of tau_t through p
-    h = 1e-4 * tau_t
-    dfdt = (tau_f_of(tau_t + h)[0] - tau_f_of(tau_t - h)[0]) / (2 * h)
-    tau_f_se = float(np.hypot(tau_f / np.sqrt(N), dfdt * tau_t_se)) if np.isfinite(dfdt) else tau_f / np.sqrt(N)
-    return tau_f, tau_f_se, tau_t, tau_t_se, tau_f_res, p_res
+def resolved_stop_expectations(tau_f: float, tau_t: float, resolution: float) -> dict:
+    """What the detector measures on a two-state process with exponential lifetimes tau_f, tau_t.
+
+    Only stops longer than L = resolution are resolved (probability p = exp(-L / tau_t)); the others
+    stay inside the free periods.  Per cycle (free period + stop) the time outside resolved stops
+    is tau_f + (1 - p) E[stop | stop < L] = tau_f + (1 - p) tau_t - L p, and p resolved events
+    occur, so tau_f_resolved = (tau_f + (1 - p) tau_t - L p) / p; a resolved stop lasts L + tau_t
+    on average (memorylessness).  Returns tau_f, tau_t (as measured) and p.
+    """
+    p = float(np.exp(-resolution / tau_t))
+    return {"tau_f": (tau_f + (1.0 - p) * tau_t - resolution * p) / p, "tau_t": resolution + tau_t, "p": p}
 
 
 def _trap_summary(n_trap, n_rel, free_exp, trap_exp, excess, L, fd, td, v_p, v_p_se,
                   spacing: float) -> dict:
-    """Trapping part of TrajectoryStats; n_trap, free_exp, L per run (sequences), the rest pooled."""
-    tau_f, tau_f_se, tau_t, tau_t_se, tau_f_res, p_res = _lifetimes(n_trap, free_exp, L, n_rel, excess)
+    """Trapping part of TrajectoryStats; n_rel, L per run (sequences), the rest pooled."""
+    tau_f, tau_f_se, tau_t, tau_t_se, p_res = _lifetimes(int(n_trap), float(free_exp), n_rel, L, excess)
     l_f, l_f_se = _length(tau_f, tau_f_se, v_p, v_p_se)
     l_t, l_t_se = _length(tau_t, tau_t_se, v_p, v_p_se)
-    ksf, ksfp = ks_exponential(fd, tau_f_res, spacing)
-    kst, kstp = ks_exponential(td, tau_t, spacing)
-    return dict(n_trap_events=int(np.sum(n_trap)), n_release_events=int(n_rel),
-                free_exposure=float(np.sum(free_exp)), trapped_exposure=float(trap_exp),
-                trapped_excess=float(excess), resolution=float(np.mean(L)), sample_interval=float(spacing),
-                tau_f_resolved=tau_f_res,
+    ksf, ksfp = ks_exponential(fd, tau_f, spacing)
+    L_mean = float(np.mean(L))
+    kst, kstp = ks_exponential(td, tau_t - L_mean if np.isfinite(tau_t) else np.nan, spacing)
+    return dict(n_trap_events=int(n_trap), n_release_events=int(np.sum(n_rel)),
+                free_exposure=float(free_exp), trapped_exposure=float(trap_exp),
+                trapped_excess=float(excess), resolution=L_mean, sample_interval=float(spacing),
                 p_resolved=p_res, tau_f=tau_f, tau_f_se=tau_f_se, tau_t=tau_t,
                 tau_t_se=tau_t_se, l_f=l_f, l_f_se=l_f_se, l_t=l_t, l_t_se=l_t_se, ks_free=ksf,
                 ks_free_p=ksfp, ks_trapped=kst, ks_trapped_p=kstp,
@@ -460,7 +448,7 @@ def trajectory_statistics(times, positions, flow_dir, v_w: float, *, window: flo
                               blind_samples=window_samples(times, window))
     else:  # not measured: no exposure, every trapping figure nan
         tp = TrapPeriods(0, 0, 0.0, 0.0, 0.0, np.nan, np.zeros(0), np.zeros(0))
-    trap = _trap_summary([tp.n_trap_events], tp.n_release_events, [tp.free_exposure], tp.trapped_exposure,
+    trap = _trap_summary(tp.n_trap_events, [tp.n_release_events], tp.free_exposure, tp.trapped_exposure,
                          tp.trapped_excess, [tp.resolution], tp.free_durations, tp.trapped_durations,
                          v_p, v_p_se, float(times[1] - times[0]))
     return TrajectoryStats(v_w=float(v_w), v_p=v_p, v_p_se=v_p_se, lam=v_p / v_w, lam_se=v_p_se / v_w,
@@ -521,7 +509,7 @@ def combine_seeds(runs: Sequence[TrajectoryStats]) -> TrajectoryStats:
     D, D_se = _mean_se(g("D"), g("D_se"))
     lam, lam_se = _mean_se(g("lam"), g("lam_se"))
     delta, delta_se = _mean_se(g("delta"), g("delta_se"))
-    trap = _trap_summary(g("n_trap_events"), sum(g("n_release_events")), g("free_exposure"),
+    trap = _trap_summary(sum(g("n_trap_events")), g("n_release_events"), sum(g("free_exposure")),
                          sum(g("trapped_exposure")), sum(g("trapped_excess")), g("resolution"),
                          np.concatenate([np.asarray(x) for x in g("free_durations")]),
                          np.concatenate([np.asarray(x) for x in g("trapped_durations")]), v_p, v_p_se,

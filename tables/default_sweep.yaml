@@ -23,7 +23,7 @@ run: {duration_over_transit: 8.0, dt_safety: 0.2}
 # trap detection (micro/statistics.py): a fine is trapped while, over one transit time d_c/v_w, it stays within
 # 0.05 |v_p| x (one transit) of where it was, i.e. it moves at less than 5 % of the fines' mean drift.  Chosen
 # from the excursion distribution (docs/default_tables.md): blocked FCC fines move 1-4 % of the drift per
-# transit, moving fines >= 10 %; stops are marked over their whole length, lifetimes corrected for the window.
+# transit, moving fines >= 10 %.  Trapping = stops longer than about one window, marked over their whole length.
 statistics: {speed_threshold_over_vp: 0.05, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
 skeleton_params:
   FCC_star: {enlargement: 0.02, displacement: 0.9}

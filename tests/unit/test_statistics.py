@@ -10,8 +10,8 @@ import pytest
 
 from micro.statistics import (TrajectoryStats, advective_velocity, along_flow, classify_trapped,
                               combine_seeds, dispersion_coefficient, exponential_rate_mle,
-                              ks_exponential, simulate_telegraph, statistics_from_config,
-                              telegraph_expectations,
+                              ks_exponential, resolved_stop_expectations, simulate_telegraph,
+                              statistics_from_config, telegraph_expectations,
                               trajectory_statistics, trapping_periods)
 
 E = np.array([0.0, 0.6, 0.8])  # flow direction not along an axis on purpose
@@ -39,9 +39,14 @@ def test_telegraph_recovers_all_parameters(trapped_run):
     assert abs(z(st.lam, st.lam_se, ex["v_p"] / 2.0)) < 3
     assert abs(z(st.D, st.D_se, ex["D"])) < 3
     assert abs(z(st.delta, st.delta_se, ex["D"] / 2.0)) < 3
-    assert abs(z(st.tau_f, st.tau_f_se, p["tau_f"])) < 3
-    assert abs(z(st.tau_t, st.tau_t_se, p["tau_t"])) < 3
-    l_f, l_t = p["tau_f"] * ex["v_p"], p["tau_t"] * ex["v_p"]
+    # what the detector measures (stops longer than its resolution L = 0.225): within 2 % of the
+    # underlying lifetimes here, and within 3 se of the closed form
+    rs = resolved_stop_expectations(p["tau_f"], p["tau_t"], st.resolution)
+    assert st.resolution == pytest.approx(4.5 * 0.05)
+    assert abs(z(st.tau_f, st.tau_f_se, rs["tau_f"])) < 3
+    assert abs(z(st.tau_t, st.tau_t_se, rs["tau_t"])) < 3
+    assert st.tau_f == pytest.approx(p["tau_f"], rel=0.05) and st.tau_t == pytest.approx(p["tau_t"], rel=0.05)
+    l_f, l_t = rs["tau_f"] * ex["v_p"], rs["tau_t"] * ex["v_p"]
     assert abs(z(st.l_f, st.l_f_se, l_f)) < 3 and abs(z(st.l_t, st.l_t_se, l_t)) < 3
     # the errors are meaningful, not huge: ~2% on tau (3000 events), ~20% on D (60 fines)
     assert st.tau_f_se / st.tau_f < 0.03 and st.D_se / st.D < 0.3
@@ -79,8 +84,9 @@ def test_standard_errors_are_honest_over_replicates():
                                    n_bootstrap=100, seed=r)
         zs["v_p"].append(z(st.v_p, st.v_p_se, ex["v_p"]))
         zs["D"].append(z(st.D, st.D_se, ex["D"]))
-        zs["tau_f"].append(z(st.tau_f, st.tau_f_se, p["tau_f"]))
-        zs["tau_t"].append(z(st.tau_t, st.tau_t_se, p["tau_t"]))
+        rs = resolved_stop_expectations(p["tau_f"], p["tau_t"], st.resolution)
+        zs["tau_f"].append(z(st.tau_f, st.tau_f_se, rs["tau_f"]))
+        zs["tau_t"].append(z(st.tau_t, st.tau_t_se, rs["tau_t"]))
     for k, v in zs.items():
         v = np.asarray(v)
         # the sample std of 40 unit normals lies in [0.75, 1.3] with probability > 99%;
@@ -185,20 +191,20 @@ def test_stats_json_round_trip(trapped_run):
 
 
 @pytest.mark.parametrize("tau_t", [0.5, 1.0, 3.0])
-def test_stops_comparable_to_the_window_are_recovered(tau_t):
-    # window w = 1 (10 samples): stops of tau_t = w/2 are resolved with probability ~exp(-1.05/0.5)
-    # = 12%; the left-truncated MLE gives tau_t and the short-stop correction gives tau_f, both
-    # within 3 se, while the uncorrected free time per resolved stop is far off (x8.7 at w/2).
+def test_stops_comparable_to_the_window_follow_the_closed_form(tau_t):
+    # window w = 1 (10 samples, resolution L = 1.05): stops of tau_t = w/2 are resolved with
+    # probability exp(-2.1) = 12 %.  The measured lifetimes are those of the resolved stops, given in
+    # closed form by resolved_stop_expectations; both agree within 3 se.
     times = np.arange(0, 2000.0 + 1e-9, 0.1)
     p = dict(v=1.0, D0=1e-5, tau_f=5.0, tau_t=tau_t)
     x = simulate_telegraph(40, times, jitter=1e-4, seed=3, **p)
     st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.005, window=1.0,
                                n_bootstrap=20)
     assert st.resolution == pytest.approx(1.05)
-    assert abs(z(st.tau_t, st.tau_t_se, tau_t)) < 3
-    assert abs(z(st.tau_f, st.tau_f_se, p["tau_f"])) < 3
-    assert st.p_resolved == pytest.approx(np.exp(-1.05 / tau_t), rel=0.1)
-    assert st.tau_f_resolved > p["tau_f"] * (1.3 if tau_t == 3.0 else 2.5)
+    rs = resolved_stop_expectations(p["tau_f"], tau_t, 1.05)
+    assert abs(z(st.tau_t, st.tau_t_se, rs["tau_t"])) < 3
+    assert abs(z(st.tau_f, st.tau_f_se, rs["tau_f"])) < 3
+    assert st.p_resolved == pytest.approx(rs["p"], rel=0.1)
     # lattice-aware KS: exponential lifetimes are not flagged by the ties of the sampling
     assert st.ks_trapped_p > 1e-3 and st.ks_free_p > 1e-3
 
@@ -230,16 +236,19 @@ def test_slow_wandering_fines_are_not_trapped():
     assert abs(z(st.lam, st.lam_se, 0.05)) < 3
 
 
-def test_marginal_stops_are_not_extrapolated():
-    # stops of tau_t = w/4: only ~1.5 % are long enough to be resolved; extrapolating them
-    # (rate x 1/p) would rest on the far tail of the stop durations, so the correction is off and
-    # tau_f is the free time per resolved stop (the rate of stops longer than the window)
+def test_short_stops_are_not_extrapolated():
+    # stops of tau_t = w/4: only ~1.5 % last longer than the resolution.  They are reported as they
+    # are (a long free time between resolved stops), not multiplied into a population of invisible
+    # short stops: those slow the fines and are in lambda already.
     times = np.arange(0, 600.0 + 1e-9, 0.1)
-    x = simulate_telegraph(40, times, v=1.0, D0=1e-6, tau_f=2.0, tau_t=0.25, seed=4)
+    x = simulate_telegraph(100, times, v=1.0, D0=1e-6, tau_f=2.0, tau_t=0.25, seed=1)
     st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.005, window=1.0,
                                n_bootstrap=10)
+    rs = resolved_stop_expectations(2.0, 0.25, st.resolution)
     assert st.n_release_events > 50 and st.p_resolved < 0.05
-    assert st.tau_f == st.tau_f_resolved and st.tau_f > 20 * 2.0
+    assert abs(z(st.tau_f, st.tau_f_se, rs["tau_f"])) < 3 and st.tau_f > 20 * 2.0
+    # the slowing by all the stops is in lambda: v_p = v tau_f / (tau_f + tau_t)
+    assert abs(z(st.lam, st.lam_se, 2.0 / 2.25)) < 3
 
 
 def test_trapping_off_measures_nothing_about_trapping():

@@ -37,9 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     if run.exists():
         r = json.loads(run.read_text())
         m = r.get("machine", {})
-        lines += [f"Sweep wall time {r['wall_time_s']:.0f} s, compute time {r['compute_time_s']:.0f} s, "
-                  f"{r.get('jobs', '?')} jobs ({r.get('executor', '?')}), {r.get('computed', '?')} points computed, "
-                  f"{r.get('failed', 0)} failed; machine: {m.get('cpu', m)}.", ""]
+        lines += [f"Last sweep invocation: wall time {r['wall_time_s']:.0f} s, {r.get('jobs', '?')} jobs "
+                  f"({r.get('executor', '?')}), {r.get('computed', '?')} points computed, {r.get('resumed', '?')} "
+                  f"resumed, {r.get('restat', 0)} with statistics recomputed from stored trajectories (--restat), "
+                  f"{r.get('failed', 0)} failed; time of the points themselves {r['compute_time_s']:.0f} s; "
+                  f"machine: {m.get('cpu', m)}.", ""]
     for name, t in tables.items():
         lines += [f"## {name}", "",
                   f"Phi0 = {t.porosity_clean:.4f}, kappa0/d^2 = {t.kappa0_over_d2:.4g}, Kozeny-Carman fit "

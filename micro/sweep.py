@@ -460,9 +460,9 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
               progress: bool | None = None, restat: bool = False) -> SweepResult:
     """Run (or resume) the sweep, write the table and the plots; see the module docstring.
 
-    ``restat``: points whose simulation settings are unchanged and whose trajectories are stored
-    get their statistics recomputed with the current settings instead of being rerun (implies
-    resume for the others).
+    ``restat``: every point whose simulation settings are unchanged and whose trajectories are
+    stored gets its statistics recomputed with the current settings and code instead of being
+    rerun (implies resume for the others).
     """
     resume = resume or restat
     t_start = time.perf_counter()
@@ -476,9 +476,9 @@ def run_sweep(cfg: SweepConfig, *, resume: bool = False, jobs: int | None = None
     out = SweepResult(table=None)
     records, todo = [], []
     for sk, C, seed in cfg.points():
-        rec = _load_done(folder, cfg, sk, C, seed) if resume else None
-        if rec is None and restat and cfg.transport and C > 0:
-            rec = _restat(folder, cfg, sk, C, seed)
+        rec = _restat(folder, cfg, sk, C, seed) if restat and cfg.transport and C > 0 else None
+        if rec is None and resume:
+            rec = _load_done(folder, cfg, sk, C, seed)
         if rec is not None:
             records.append(rec)
             out.resumed += 1
@@ -558,6 +558,7 @@ def _run_record(cfg: SweepConfig, records: list[dict], out: SweepResult, jobs: i
         compute_time_s=sum(d["compute_time_s"] for d in per_sk.values()), per_skeleton=per_sk,
         computed=out.computed, resumed=out.resumed, failed=len(out.failures), jobs=jobs,
         executor=executor if jobs > 1 or executor == "mpi" else "serial", machine=_machine(),
+        restat=sum(1 for r in records if "restat" in r),
         finished=time.strftime("%Y-%m-%dT%H:%M:%S%z")))
 
 
@@ -575,8 +576,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="tiny sweep from the config's `quick` section")
     p.add_argument("--resume", action="store_true", help="skip points already computed")
     p.add_argument("--restat", action="store_true",
-                   help="recompute the trajectory statistics of stored points with the current statistics "
-                        "settings (no DEM rerun; implies --resume for the rest)")
+                   help="recompute the trajectory statistics of every stored point with the current statistics "
+                        "settings and code (no DEM rerun; implies --resume for the rest)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: config `jobs`)")
     p.add_argument("--executor", choices=("process", "mpi"), default="process",
                    help="process pool on this machine, or mpi4py.futures (under mpiexec)")

@@ -334,6 +334,13 @@ def test_restat_recomputes_statistics_from_stored_trajectories(tmp_path):
     assert rec["result"]["stats"]["speed_threshold"] == pytest.approx(0.1 * 2.0e-3)
     assert rec["result"]["stats"]["n_trap_events"] == direct.n_trap_events > 0
     assert rec["fingerprint"] == cfg2.physics_fingerprint("FCC", C=0.02)
+    # unchanged settings: --restat still recomputes (the statistics code may have changed)
+    rec["result"]["stats"]["n_trap_events"] = -1
+    (points_dir(cfg.output) / "FCC__C0.02__seed1.json").write_text(json.dumps(rec))
+    b2 = run_sweep(cfg2, point_fn=refuse_to_run, plots=False, restat=True)
+    assert b2.computed == 0
+    again = json.loads((points_dir(cfg.output) / "FCC__C0.02__seed1.json").read_text())
+    assert again["result"]["stats"]["n_trap_events"] == direct.n_trap_events
     # a change of the simulation itself is not a restat: those points are rerun
     p.write_text(text + "run: {duration_over_transit: 3.0}\n")
     c = run_sweep(load_sweep_config(p), point_fn=fake_transport_with_trajectory, plots=False, restat=True)

@@ -24,8 +24,8 @@ from micro.statistics import combine_seeds, statistics_from_config
 from micro.sweep import points_dir, read_trajectory, trajectory_path
 from micro.sweep_config import load_sweep_config
 
-THRESHOLDS = (0.02, 0.05, 0.1)   # speed_threshold_over_vp
-WINDOWS = (0.5, 1.0, 2.0)        # window_over_transit
+THRESHOLDS = (0.005, 0.01, 0.02, 0.05, 0.1)   # speed_threshold_over_vp
+WINDOWS = (0.5, 1.0, 2.0)                  # window_over_transit
 EDGES = 10.0 ** np.arange(-4.0, 1.01, 0.125)
 
 
@@ -141,8 +141,8 @@ def _plot(hist: dict, cfg) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("max excursion over a window / (|v_p| W)")
         ax.set_title(sk)
+        ax.legend(fontsize=7, loc="upper left")
     axes[0][0].set_ylabel("fraction of (fine, window)")
-    axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(DOCS / "trap_detection.png", dpi=120)
     plt.close(fig)

@@ -17,7 +17,7 @@ Keys (defaults in brackets; lengths in metres, SI units elsewhere)::
     fines: {density: 2650.0, d_over_df: 8.0}
     contact: {stiffness: 1.0e3, damping: 0.1}   # normal stiffness [N/m], damping ratio [-]
     run: {duration_over_transit: 20.0, dt_safety: 0.2}
-    statistics: {speed_threshold_over_vp: 0.05, window_over_transit: 1.0,
+    statistics: {speed_threshold_over_vp: 0.01, window_over_transit: 1.0,
                  fit_start_fraction: 0.2, n_bootstrap: 200}   # or speed_threshold_over_vw instead of _vp
     skeleton_params: {FCC_star: {enlargement: 0.02, displacement: 0.9}, RND: {...}}
     quick: {box: ..., concentrations: [...], seeds: 2, duration_over_transit: 2.0}   # for --quick
@@ -98,7 +98,7 @@ class Run:
 class Statistics:
     """Trajectory statistics settings; the trap threshold is a fraction of |v_p| (default) or of v_w."""
 
-    speed_threshold_over_vp: float | None = 0.05
+    speed_threshold_over_vp: float | None = 0.01
     speed_threshold_over_vw: float | None = None
     window_over_transit: float = 1.0
     fit_start_fraction: float = 0.2

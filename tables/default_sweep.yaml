@@ -21,10 +21,11 @@ fines: {density: 2650.0, d_over_df: 8.0}
 contact: {stiffness: 1.0e3, damping: 0.1}
 run: {duration_over_transit: 8.0, dt_safety: 0.2}
 # trap detection (micro/statistics.py): a fine is trapped while, over one transit time d_c/v_w, it stays within
-# 0.05 |v_p| x (one transit) of where it was, i.e. it moves at less than 5 % of the fines' mean drift.  Chosen
-# from the excursion distribution (docs/default_tables.md): blocked FCC fines move 1-4 % of the drift per
-# transit, moving fines >= 10 %.  Trapping = stops longer than about one window, marked over their whole length.
-statistics: {speed_threshold_over_vp: 0.05, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
+# 0.01 |v_p| x (one transit) of where it was, i.e. it moves at less than 1 % of the fines' mean drift.  The value
+# sits in the gap of the excursion distributions (docs/trap_detection.md): blocked fines (FCC, RND at high C)
+# move 1e-4 - 1e-2 of the drift per transit, the moving population starts at ~0.015 in every skeleton.
+# Trapping = stops longer than about one window, marked over their whole length.
+statistics: {speed_threshold_over_vp: 0.01, window_over_transit: 1.0, fit_start_fraction: 0.2, n_bootstrap: 200}
 skeleton_params:
   FCC_star: {enlargement: 0.02, displacement: 0.9}
   SC_star: {enlargement: 0.02, displacement: 0.9}

@@ -178,7 +178,7 @@ def test_statistics_from_config_uses_the_config_scales():
     cfg_vp = SimpleNamespace(d_c=5e-3, statistics=Statistics(window_over_transit=4.0, n_bootstrap=20))
     st3 = statistics_from_config(times, x, (1, 0, 0), 2e-3, cfg_vp)
     assert cfg_vp.statistics.speed_threshold_over_vw is None
-    assert st3.speed_threshold == pytest.approx(0.05 * 1e-3, rel=1e-3)
+    assert st3.speed_threshold == pytest.approx(0.01 * 1e-3, rel=1e-3)
     with pytest.raises(ValueError, match="not shorter than the record"):
         classify_trapped(times[:11], x[:11], 1e-4, 5.0)
 

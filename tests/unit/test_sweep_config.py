@@ -115,7 +115,7 @@ def test_committed_configs_are_valid(name):
 
 def test_trap_threshold_relative_to_vp_or_vw(tmp_path):
     c = load_sweep_config(write(tmp_path, GOOD))
-    assert c.statistics.speed_threshold_over_vp == 0.05 and c.statistics.speed_threshold_over_vw is None
+    assert c.statistics.speed_threshold_over_vp == 0.01 and c.statistics.speed_threshold_over_vw is None
     w = load_sweep_config(write(tmp_path, GOOD + "statistics: {speed_threshold_over_vw: 0.02}\n"))
     assert w.statistics.speed_threshold_over_vp is None
     assert w.statistics.speed_threshold_over_vw == 0.02

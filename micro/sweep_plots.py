@@ -80,7 +80,10 @@ def plot_transport(tables: Mapping[str, SkeletonTable], path: Path) -> Path | No
             ok = np.isfinite(y)
             lab = _label(name)
             if fname in ("l_f_over_d", "l_t_over_d") and not ok.any():
-                lab += " (no trapping: inf)" if np.any(np.isinf(y)) else " (not measured)"
+                if np.all(np.isinf(t.l_f_over_d[np.isfinite(t.lam)])):
+                    lab += " (no trapping: l_f = inf)"
+                else:
+                    lab += " (not measured)"
             ax.errorbar(t.C[ok], y[ok], yerr=np.nan_to_num(se[ok]), fmt=_MARKERS.get(name, "o") + "-",
                         color=f"C{i}", capsize=3, ms=5, lw=0.8, label=lab)
         ax.set_xlabel("C")

@@ -6,9 +6,13 @@ Protocol (per skeleton, C, seed):
   1. skeleton from ``seed``, fines inserted with ``seed + 1`` (as ``micro.flow_point``);
   2. a flow solve with the fines fixed gives kappa and the pore water speed v_w0 = |q| / Phi, hence
      the transit time d_c / v_w0 that sets the run duration (``run.duration_over_transit``);
-  3. a spin-up from rest over 3 relaxation times tau = rho_f d_f^2 / (18 mu) (Stokes; about
-     0.06 s for the default sand-like fines, comparable to a transit time) is run and discarded,
-     so that the statistics see the transport regime, not the acceleration from rest;
+  3. a spin-up from rest over 3 relaxation times tau = rho_f d_f^2 / (18 mu) (Stokes; 0.058 s
+     for the default sand-like fines, about 7 transit times in RND, so the spin-up is ~20 transits
+     and most of a point's cost) is run and discarded, so that the statistics see the transport
+     regime, not the acceleration from rest.  It is not shortened adaptively: a spin-up stopped
+     when the ensemble drift of consecutive transits agrees (2 % or within noise) ends after 3-6
+     transits, but SC_star fines keep slowing down for longer (quick point: lambda 0.15 after
+     such a spin-up against 0.10 after 3 tau), a slow transient the fixed spin-up removes;
   4. ``micro.coupled.run_coupled`` from the spun-up state with the config's fluid, fines, contact
      and run settings; the macroscopic gradient is +``forcing.pressure_gradient`` e_z, i.e. downward seepage along -z as
      in the oedo-permeameter (kappa along z, the axis micro.flow_point uses); with ``gravity`` in

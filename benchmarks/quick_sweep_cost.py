@@ -58,10 +58,13 @@ def main() -> int:
         "",
         f"`python -m benchmarks.quick_sweep_cost` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}) on "
         f"{machine()}: `micro.sweep tables/default_sweep.yaml --quick --jobs 1`, one point at a time, one thread. "
-        f"Load average {load0:.1f} -> {load1:.1f} (above 1 on this 2-core machine, other work shared the cores).",
+        f"Load average {load0:.1f} -> {load1:.1f} (the sweep itself is 1; "
+        + ("other work shared the cores)." if max(load0, load1) > 1.5 else "no other work).")
+        + " `spinup_s`: the discarded spin-up of 3 Stokes relaxation times (micro/transport_point.py says why it is"
+        " not shortened), a fixed number of DEM steps whatever the box.",
         "",
         f"{len(rows)} points in {wall:.0f} s (including the table and the process start); the slowest transport "
-        f"point took {worst:.1f} s (target: under a minute).",
+        f"point took {worst:.1f} s (target: under a minute: {'met' if worst < 60 else 'missed'}).",
         "",
         markdown_table(rows, fmt),
         "",

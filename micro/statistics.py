@@ -390,7 +390,7 @@ def resolved_stop_expectations(tau_f: float, tau_t: float, resolution: float) ->
     Only stops longer than L = resolution are resolved (probability p = exp(-L / tau_t)); the others
     stay inside the free periods.  Per cycle (free period + stop) the time outside resolved stops
     is tau_f + (1 - p) E[stop | stop < L] = tau_f + (1 - p) tau_t - L p, and p resolved events
-    occur, so tau_f_resolved = (tau_f + (1 - p) tau_t - L p) / p; a resolved stop lasts L + tau_t
+    occur, so the measured tau_f = (tau_f + (1 - p) tau_t - L p) / p; a resolved stop lasts L + tau_t
     on average (memorylessness).  Returns tau_f, tau_t (as measured) and p.
     """
     p = float(np.exp(-resolution / tau_t))

@@ -183,9 +183,12 @@ def test_interrupted_cli_loses_nothing(cfg_path, tmp_path):
     log.mkdir()
     env = {"FAKE_LOG": str(log), "FAKE_DELAY": "0.15"}
     args = [str(cfg_path), "--point-function", "test_sweep_cli:fake_flow", "--no-plots"]
+    # the child gets the default SIGINT disposition even when this runner was started with SIGINT ignored
+    # (background jobs of a non-interactive shell): Python then installs its KeyboardInterrupt handler
     proc = subprocess.Popen([PY, "-m", "micro.sweep", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=ROOT,
-                            env=dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", **env))
+                            env=dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", **env),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     folder = points_dir(tmp_path / "out" / "t.h5")
     t0 = time.time()
     while len(list(folder.glob("*.json"))) < 5 and time.time() - t0 < 60:

@@ -56,10 +56,17 @@ SCHEMES = ("dg0_upwind", "p1_galerkin", "p1_fct")
 TIME_SCHEMES = ("backward_euler", "crank_nicolson", "tr_bdf2")
 DEFAULT_TIME_SCHEME = {"dg0_upwind": "backward_euler", "p1_galerkin": "tr_bdf2", "p1_fct": "backward_euler"}
 # direct solves; PETSc's own LU is 1.5-3x faster than MUMPS per step for serial 1-D/2-D transport systems up to
-# ~1e4 dofs (measured: 2.2 vs 4.7 ms per TR-BDF2 step, 4e3 P1 dofs); MUMPS in parallel
+# ~1e4 dofs (measured: 2.2 vs 4.7 ms per TR-BDF2 step, 4e3 P1 dofs); MUMPS in parallel and for 3-D meshes, where
+# PETSc's LU fills in badly (measured on the 3-D oedo-permeameter, 15 mm mesh, dg0_upwind, serial: 18.7 s per
+# implicit stage with PETSc's LU; two time steps took 150 s with it and 20 s with MUMPS)
 DEFAULT_PETSC_OPTIONS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 DEFAULT_SERIAL_PETSC_OPTIONS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "petsc"}
 _TINY = 1.0e-300
+
+
+def default_petsc_options(n_ranks: int, tdim: int) -> dict:
+    """Transport solver when the case gives none: PETSc's LU for serial 1-D/2-D, MUMPS otherwise."""
+    return DEFAULT_SERIAL_PETSC_OPTIONS if n_ranks == 1 and tdim < 3 else DEFAULT_PETSC_OPTIONS
 
 
 class TransportSettingsError(ValueError):
@@ -159,7 +166,7 @@ class FinesTransport:
         self._ksp = PETSc.KSP().create(mesh.comm)
         self._ksp.setOptionsPrefix(prefix)
         opts = PETSc.Options()
-        default = DEFAULT_PETSC_OPTIONS if mesh.comm.size > 1 else DEFAULT_SERIAL_PETSC_OPTIONS
+        default = default_petsc_options(mesh.comm.size, mesh.topology.dim)
         for key, value in (petsc_options or default).items():
             opts[f"{prefix}{key}"] = value
         self._ksp.setFromOptions()

@@ -94,3 +94,13 @@ def test_unchanged_coefficients_reuse_matrices():
     tr.set_coefficients(q, 0.4, 1.0, delta_L=0.02, l_f=1.0, l_t=0.5)  # a change is picked up
     tr.step(0.01)
     assert tr.counts["matrix_assemblies"] == 2 and tr.counts["factorisations"] == 2
+
+
+def test_default_linear_solver_fits_the_mesh():
+    # PETSc's own LU only for serial 1-D/2-D systems; MUMPS in 3-D (PETSc's LU fill-in made a 3-D oedo
+    # step 7x slower) and under MPI
+    from macro.transport import default_petsc_options
+    assert default_petsc_options(1, 2)["pc_factor_mat_solver_type"] == "petsc"
+    assert default_petsc_options(1, 1)["pc_factor_mat_solver_type"] == "petsc"
+    assert default_petsc_options(1, 3)["pc_factor_mat_solver_type"] == "mumps"
+    assert default_petsc_options(2, 2)["pc_factor_mat_solver_type"] == "mumps"

@@ -19,7 +19,7 @@ import numpy as np
 
 from benchmarks.common import DOCS, ROOT, machine, markdown_table, write_csv
 from micro.statistics import along_flow, dispersion_coefficient
-from micro.sweep import points_dir, read_trajectory, trajectory_path
+from micro.sweep import points_dir, stored_trajectories
 from micro.sweep_config import load_sweep_config
 
 
@@ -43,25 +43,15 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_sweep_config(cfg_path)
     folder = points_dir(cfg.output)
     rows = []
-    for sk in cfg.skeletons:
-        for C in cfg.concentrations_for(sk):
-            if C == 0:
-                continue
-            vals = []
-            for seed in cfg.seeds:
-                p = trajectory_path(folder, sk, C, seed)
-                if p.is_file():
-                    tr = read_trajectory(p)
-                    vals.append(half_window_D(tr, cfg.statistics.fit_start_fraction) + (tr["v_w"],))
-            if not vals:
-                continue
-            v = np.array(vals)
-            d = cfg.d_c
-            rows.append(dict(skeleton=sk, C=C, seeds=len(vals),
-                             delta_over_d=float(np.mean(v[:, 0] / v[:, 3])) / d,
-                             delta_first_half_over_d=float(np.mean(v[:, 1] / v[:, 3])) / d,
-                             delta_second_half_over_d=float(np.mean(v[:, 2] / v[:, 3])) / d,
-                             ratio_second_to_first=float(np.mean(v[:, 2]) / np.mean(v[:, 1]))))
+    for sk, C, trs, _ in stored_trajectories(cfg):
+        vals = [half_window_D(tr, cfg.statistics.fit_start_fraction) + (tr["v_w"],) for _, tr in trs]
+        v = np.array(vals)
+        d = cfg.d_c
+        rows.append(dict(skeleton=sk, C=C, seeds=len(vals),
+                         delta_over_d=float(np.mean(v[:, 0] / v[:, 3])) / d,
+                         delta_first_half_over_d=float(np.mean(v[:, 1] / v[:, 3])) / d,
+                         delta_second_half_over_d=float(np.mean(v[:, 2] / v[:, 3])) / d,
+                         ratio_second_to_first=float(np.mean(v[:, 2]) / np.mean(v[:, 1]))))
     if not rows:
         print(f"dispersion_check: no stored trajectories in {folder} (run the sweep first)", file=sys.stderr)
         return 1

@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import DOCS, ROOT, machine, markdown_table, write_csv
-from micro.statistics import combine_seeds, statistics_from_config
-from micro.sweep import points_dir, read_trajectory, trajectory_path
+from micro.statistics import (advective_velocity, along_flow, combine_seeds, statistics_from_config,
+                              window_excursions, window_samples)
+from micro.sweep import points_dir, stored_trajectories
 from micro.sweep_config import load_sweep_config
 
 THRESHOLDS = (0.005, 0.01, 0.02, 0.05, 0.1)   # speed_threshold_over_vp
@@ -33,14 +34,9 @@ def excursion_ratios(tr: dict) -> np.ndarray:
     """Largest excursion over each one-transit window / (|v_p| W), all fines and windows (flattened)."""
     t, x, e = tr["times"], tr["positions"], tr["flow_dir"]
     dt = float(t[1] - t[0])
-    n = max(1, int(round(tr["transit_time"] / dt)))
-    xi = (x - x[0]) @ e
-    v_p = abs(np.polyfit(t, xi.mean(axis=1), 1)[0])
-    S = t.size - n
-    m = np.zeros((S, x.shape[1]))
-    for k in range(1, n + 1):
-        m = np.maximum(m, np.linalg.norm(x[k:S + k] - x[:S], axis=2))
-    return (m / (v_p * n * dt)).ravel()
+    n = window_samples(t, tr["transit_time"])
+    v_p = abs(advective_velocity(t, along_flow(x, e), 0.0)[0])
+    return (window_excursions(x, n) / (v_p * n * dt)).ravel()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,32 +46,21 @@ def main(argv: list[str] | None = None) -> int:
     folder = points_dir(cfg.output)
     d = cfg.d_c
     hist, rows, missing = {}, [], 0
-    for sk in cfg.skeletons:
-        for C in cfg.concentrations_for(sk):
-            if C == 0:
-                continue
-            trs = []
-            for seed in cfg.seeds:
-                p = trajectory_path(folder, sk, C, seed)
-                if p.is_file():
-                    trs.append((seed, read_trajectory(p)))
-                else:
-                    missing += 1
-            if not trs:
-                continue
-            hist[(sk, C)] = np.histogram(np.concatenate([excursion_ratios(tr) for _, tr in trs]), EDGES)[0]
-            for f in THRESHOLDS:
-                for w in WINDOWS:
-                    st = replace(cfg.statistics, speed_threshold_over_vp=f, speed_threshold_over_vw=None,
-                                 window_over_transit=w, n_bootstrap=0)
-                    c = replace(cfg, statistics=st)
-                    s = combine_seeds([statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"],
-                                                              tr["v_w"], c, seed=seed) for seed, tr in trs])
-                    occ = s.trapped_exposure / (s.trapped_exposure + s.free_exposure)
-                    rows.append(dict(skeleton=sk, C=C, threshold_over_vp=f, window_over_transit=w,
-                                     seeds=len(trs), events=s.n_trap_events, releases=s.n_release_events,
-                                     trapped_fraction=occ, p_resolved=s.p_resolved,
-                                     l_f_over_d=s.l_f / d, l_t_over_d=s.l_t / d))
+    for sk, C, trs, n_missing in stored_trajectories(cfg):
+        missing += n_missing
+        hist[(sk, C)] = np.histogram(np.concatenate([excursion_ratios(tr) for _, tr in trs]), EDGES)[0]
+        for f in THRESHOLDS:
+            for w in WINDOWS:
+                st = replace(cfg.statistics, speed_threshold_over_vp=f, speed_threshold_over_vw=None,
+                             window_over_transit=w, n_bootstrap=0)
+                c = replace(cfg, statistics=st)
+                s = combine_seeds([statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"],
+                                                          tr["v_w"], c, seed=seed) for seed, tr in trs])
+                occ = s.trapped_exposure / (s.trapped_exposure + s.free_exposure)
+                rows.append(dict(skeleton=sk, C=C, threshold_over_vp=f, window_over_transit=w,
+                                 seeds=len(trs), events=s.n_trap_events, releases=s.n_release_events,
+                                 trapped_fraction=occ, p_resolved=s.p_resolved,
+                                 l_f_over_d=s.l_f / d, l_t_over_d=s.l_t / d))
     if not rows:
         print(f"trap_detection: no stored trajectories in {folder} (run the sweep first)", file=sys.stderr)
         return 1

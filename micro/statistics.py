@@ -131,6 +131,18 @@ def window_samples(times, window: float) -> int:
     return max(1, int(round(window / _uniform_dt(times))))
 
 
+def window_excursions(positions, n_w: int) -> np.ndarray:
+    """(T - n_w, F): largest distance of each fine from where it was at the start of each window of
+    n_w sample intervals (window starts 0 .. T - n_w - 1)."""
+    x = np.asarray(positions, dtype=float)
+    S = x.shape[0] - n_w
+    m2 = np.zeros((S, x.shape[1]))
+    for k in range(1, n_w + 1):
+        d = x[k:S + k] - x[:S]
+        np.maximum(m2, np.einsum("tfi,tfi->tf", d, d), out=m2)
+    return np.sqrt(m2)
+
+
 def classify_trapped(times, positions, speed_threshold: float, window: float) -> np.ndarray:
     """Boolean (T, F): the fine belongs to a window of duration `window` over which it never got
     farther than `speed_threshold * window` from where it was at the window's start.
@@ -148,12 +160,8 @@ def classify_trapped(times, positions, speed_threshold: float, window: float) ->
     if n_w >= T - 1:
         raise ValueError(f"trap detection window {window:g} is not shorter than the record "
                          f"{(T - 1) * dt:g}")
-    radius2 = (speed_threshold * n_w * dt) ** 2
-    S = T - n_w  # window starts 0 .. S-1
-    at_rest = np.ones((S,) + x.shape[1:2], dtype=bool)
-    for k in range(1, n_w + 1):
-        d = x[k:S + k] - x[:S]
-        at_rest &= np.einsum("tfi,tfi->tf", d, d) < radius2
+    at_rest = window_excursions(x, n_w) < speed_threshold * n_w * dt
+    S = T - n_w
     trapped = np.zeros(x.shape[:2], dtype=bool)
     for k in range(n_w + 1):
         trapped[k:S + k] |= at_rest

@@ -63,7 +63,7 @@ from typing import Callable
 
 import numpy as np
 
-from micro.statistics import TrajectoryStats, combine_seeds
+from micro.statistics import TrajectoryStats, combine_seeds, statistics_from_config
 from micro.sweep_config import LATTICES, SweepConfig, SweepConfigError, load_sweep_config
 from macro.atomic import write_atomic
 from micro.tables import SkeletonTable, fit_kozeny_carman, write_tables
@@ -239,6 +239,20 @@ def read_trajectory(path: Path) -> dict:
     return out
 
 
+def stored_trajectories(cfg: SweepConfig):
+    """Yield (skeleton, C, [(seed, trajectory), ...], n_missing) for every transport point (C > 0) of
+    ``cfg`` with at least one stored trajectory (read_trajectory); n_missing counts the seeds without."""
+    folder = points_dir(cfg.output)
+    for sk in cfg.skeletons:
+        for C in cfg.concentrations_for(sk):
+            if C == 0:
+                continue
+            paths = [(seed, trajectory_path(folder, sk, C, seed)) for seed in cfg.seeds]
+            found = [(seed, read_trajectory(p)) for seed, p in paths if p.is_file()]
+            if found:
+                yield sk, C, found, len(paths) - len(found)
+
+
 def _restat(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
     """Recompute the statistics of a stored point from its trajectories with the current settings.
 
@@ -256,8 +270,6 @@ def _restat(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) 
     if rec.get("status") != "ok" or rec.get("simulation_fingerprint") != cfg.physics_fingerprint(
             skeleton, statistics=False, C=C):
         return None
-    from micro.statistics import statistics_from_config
-
     tr = read_trajectory(tp)
     st = statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"], tr["v_w"], cfg, seed=seed)
     res = rec["result"]

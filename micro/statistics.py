@@ -478,10 +478,10 @@ def statistics_from_config(times, positions, flow_dir, v_w: float, cfg, seed: in
     st = cfg.statistics
     times = np.asarray(times, dtype=float)
     window = min(st.window_over_transit * cfg.d_c / v_w, WINDOW_CAP_FRACTION * (times[-1] - times[0]))
-    over_vw = getattr(st, "speed_threshold_over_vw", None)
+    over_vw = st.speed_threshold_over_vw
     thresholds = (dict(speed_threshold=over_vw * v_w) if over_vw is not None
                   else dict(speed_threshold_over_vp=st.speed_threshold_over_vp))
-    trapping = "trapping" in getattr(cfg, "effects", ("trapping",))
+    trapping = "trapping" in cfg.effects
     return trajectory_statistics(times, positions, flow_dir, v_w, window=window, **thresholds,
                                  fit_start_fraction=st.fit_start_fraction, n_bootstrap=st.n_bootstrap,
                                  seed=seed, trapping=trapping)

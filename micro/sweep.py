@@ -259,16 +259,9 @@ def _restat(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) 
     Needs a successful record with the same simulation settings (fingerprint without statistics)
     and its .traj.npz; returns the updated record (also written), or None.
     """
-    p = folder / f"{point_name(skeleton, C, seed)}.json"
     tp = trajectory_path(folder, skeleton, C, seed)
-    if not (p.is_file() and tp.is_file()):
-        return None
-    try:
-        rec = json.loads(p.read_text())
-    except (OSError, ValueError):
-        return None
-    if rec.get("status") != "ok" or rec.get("simulation_fingerprint") != cfg.physics_fingerprint(
-            skeleton, statistics=False, C=C):
+    rec = _read_ok_record(folder, skeleton, C, seed) if tp.is_file() else None
+    if rec is None or rec.get("simulation_fingerprint") != cfg.physics_fingerprint(skeleton, statistics=False, C=C):
         return None
     tr = read_trajectory(tp)
     st = statistics_from_config(tr["times"], tr["positions"], tr["flow_dir"], tr["v_w"], cfg, seed=seed)
@@ -278,7 +271,7 @@ def _restat(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) 
     res["window"] = st.window
     rec["fingerprint"] = cfg.physics_fingerprint(skeleton, C=C)
     rec["restat"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    _write_json(p, rec)
+    _write_json(folder / f"{point_name(skeleton, C, seed)}.json", rec)
     return rec
 
 
@@ -299,7 +292,8 @@ def _worker_lost(task: _Task, e: BaseException, since: float) -> dict:
     return rec
 
 
-def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
+def _read_ok_record(folder: Path, skeleton: str, C: float, seed: int) -> dict | None:
+    """The stored record of a point that succeeded, or None (missing, unreadable or failed)."""
     p = folder / f"{point_name(skeleton, C, seed)}.json"
     if not p.is_file():
         return None
@@ -307,7 +301,12 @@ def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: in
         rec = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
-    if rec.get("status") != "ok" or rec.get("fingerprint") != cfg.physics_fingerprint(skeleton, C=C):
+    return rec if rec.get("status") == "ok" else None
+
+
+def _load_done(folder: Path, cfg: SweepConfig, skeleton: str, C: float, seed: int) -> dict | None:
+    rec = _read_ok_record(folder, skeleton, C, seed)
+    if rec is None or rec.get("fingerprint") != cfg.physics_fingerprint(skeleton, C=C):
         return None
     return rec
 

@@ -30,7 +30,8 @@ measured); ``gravity`` the buoyant weight of the fines.
 The transit time is d_c / |v_w| (water crossing one coarse diameter).  Trapped-state detection
 (micro.statistics): a fine is trapped while, over a window of window_over_transit transit times, it
 stays within threshold x window of where it was; threshold = speed_threshold_over_vp |v_p| (v_p: the
-fines' mean drift in the same run; default) or speed_threshold_over_vw |v_w|.  Errors raise SweepConfigError with one line ``FILE: key 'a.b': problem``.
+fines' mean drift in the same run; default) or speed_threshold_over_vw |v_w|.
+Errors raise SweepConfigError with one line ``FILE: key 'a.b': problem``.
 """
 from __future__ import annotations
 

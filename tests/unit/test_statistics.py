@@ -164,7 +164,8 @@ def test_building_blocks_closed_forms():
 def test_statistics_from_config_uses_the_config_scales():
     from types import SimpleNamespace
     from micro.sweep_config import Statistics
-    cfg = SimpleNamespace(d_c=5e-3, statistics=Statistics(speed_threshold_over_vw=0.25, window_over_transit=4.0,
+    cfg = SimpleNamespace(d_c=5e-3, effects=("flow", "transport", "trapping"),
+                          statistics=Statistics(speed_threshold_over_vw=0.25, window_over_transit=4.0,
                                                           n_bootstrap=20))
     times = np.arange(0, 100.0 + 1e-9, 0.1)
     x = simulate_telegraph(20, times, v=1e-3, D0=1e-10, tau_f=np.inf, tau_t=0.0, seed=1)
@@ -175,7 +176,8 @@ def test_statistics_from_config_uses_the_config_scales():
     st2 = statistics_from_config(times[:51], x[:51], (1, 0, 0), 2e-3, cfg)
     assert st2.window == pytest.approx(5.0 / 3.0)
     # the default threshold is a fraction of the fines' own drift |v_p| (here 1e-3 m/s)
-    cfg_vp = SimpleNamespace(d_c=5e-3, statistics=Statistics(window_over_transit=4.0, n_bootstrap=20))
+    cfg_vp = SimpleNamespace(d_c=5e-3, effects=cfg.effects,
+                             statistics=Statistics(window_over_transit=4.0, n_bootstrap=20))
     st3 = statistics_from_config(times, x, (1, 0, 0), 2e-3, cfg_vp)
     assert cfg_vp.statistics.speed_threshold_over_vw is None
     assert st3.speed_threshold == pytest.approx(0.01 * 1e-3, rel=1e-3)

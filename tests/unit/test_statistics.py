@@ -243,6 +243,7 @@ def test_short_stops_are_not_extrapolated():
     # are (a long free time between resolved stops), not multiplied into a population of invisible
     # short stops: those slow the fines and are in lambda already.
     times = np.arange(0, 600.0 + 1e-9, 0.1)
+    # (only ~300 resolved stops: with 40 fines one seed was 3.4 se off; 100 fines, seeds 1-3 all within 1.3 se)
     x = simulate_telegraph(100, times, v=1.0, D0=1e-6, tau_f=2.0, tau_t=0.25, seed=1)
     st = trajectory_statistics(times, x, (1, 0, 0), v_w=1.0, speed_threshold=0.005, window=1.0,
                                n_bootstrap=10)

@@ -49,9 +49,8 @@ class FlowSolution:
 
 def _petsc():
     try:
-        import dolfinx_solver  # noqa: F401  (must precede petsc4py)
-        from petsc4py import PETSc
-        return PETSc
+        from macro.petsc_env import import_petsc
+        return import_petsc()
     except Exception:  # pragma: no cover - depends on the installation
         return None
 
